@@ -83,7 +83,8 @@ def _stack(name: str, value, steps: int | None, tail: tuple[int | None, ...]) ->
 
 def _fixed(name: str, value, shape: tuple[int | None, ...]) -> np.ndarray:
     arr = _as_float(name, value)
-    want = "(" + ", ".join("?" if d is None else str(d) for d in shape) + ")"
+    want = "(" + ", ".join("?" if d is None else str(d) for d in shape)
+    want += ",)" if len(shape) == 1 else ")"  # as numpy prints a 1-tuple
     if arr.ndim != len(shape) or any(
         e is not None and g != e for g, e in zip(arr.shape, shape, strict=True)
     ):

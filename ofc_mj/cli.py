@@ -1,0 +1,233 @@
+"""The ``ofc-mj`` command line.
+
+    ofc-mj list
+    ofc-mj run NAME [NAME ...] | all [--quick] [--trials N] [--seed S]
+               [--engine linear|mujoco|both] [--out DIR] [--quiet]
+    ofc-mj plot NAME [NAME ...] | all [--out DIR]
+    ofc-mj validate [--out DIR]
+
+Results go to ``DIR/NAME/`` (default ``./ofc_results``): ``summary.json``,
+``data.npz`` and the figures as PNG and SVG.  Each folder is written under a
+temporary name and renamed when complete, so a folder that exists is whole.
+Bad arguments give a one-line error on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+class CLIError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        raise CLIError(f"{self.prog}: {message}")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="ofc-mj", description="Optimal feedback control simulations, in MuJoCo")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    sub.add_parser("list", help="name every simulation with a one-line description")
+
+    r = sub.add_parser("run", help="run simulations and write their results")
+    r.add_argument("names", nargs="+", metavar="NAME", help="simulation names, or 'all'")
+    r.add_argument("--quick", action="store_true", help="small sizes (all sims in minutes)")
+    r.add_argument("--trials", type=_positive_int, default=None, help="Monte Carlo trials")
+    r.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
+    r.add_argument("--engine", choices=("linear", "mujoco", "both"), default="both")
+    r.add_argument("--out", type=Path, default=Path("ofc_results"), help="output folder")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+
+    pl = sub.add_parser("plot", help="redraw figures from saved results")
+    pl.add_argument("names", nargs="+", metavar="NAME", help="simulation names, or 'all'")
+    pl.add_argument("--out", type=Path, default=Path("ofc_results"), help="results folder")
+
+    v = sub.add_parser("validate", help="linear model vs MuJoCo physics, for every plant")
+    v.add_argument("--out", type=Path, default=Path("ofc_results"), help="output folder")
+    v.add_argument("--trials", type=_positive_int, default=None, help="trials per plant")
+    v.add_argument("--seed", type=_nonneg_int, default=0)
+    v.add_argument("--quiet", action="store_true")
+    return p
+
+
+def _resolve_names(names: list[str]) -> list[str]:
+    from ofc_mj import sims
+
+    known = sims.names()
+    if names == ["all"]:
+        return known
+    bad = [n for n in names if n not in known]
+    if bad:
+        raise CLIError(f"unknown simulation {bad[0]!r}; choose from {', '.join(known)} or 'all'")
+    return list(dict.fromkeys(names))
+
+
+def _writable_dir(path: Path) -> Path:
+    path = path.expanduser()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=path, prefix=".ofc-mj-probe-", delete=True)
+        probe.close()
+    except OSError as exc:
+        raise CLIError(f"cannot write to --out {str(path)!r}: {exc.strerror or exc}") from None
+    return path
+
+
+def _save_figures(figures: dict, folder: Path) -> list[str]:
+    import matplotlib.pyplot as plt
+
+    written = []
+    for name, fig in figures.items():
+        for ext in ("png", "svg"):
+            fig.savefig(folder / f"{name}.{ext}", dpi=120)
+            written.append(f"{name}.{ext}")
+        plt.close(fig)
+    return written
+
+
+def _write_atomically(out: Path, name: str, fill) -> Path:
+    """Create ``out/name`` via a temporary folder renamed when ``fill`` succeeds."""
+    final = out / name
+    tmp = Path(tempfile.mkdtemp(dir=out, prefix=f".{name}.partial-"))
+    try:
+        fill(tmp)
+        if final.exists():
+            old = out / f".{name}.old-{os.getpid()}"
+            final.rename(old)
+            tmp.rename(final)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            tmp.rename(final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return final
+
+
+def _cmd_list(args) -> int:
+    from ofc_mj import sims
+
+    for name in sims.names():
+        print(f"{name:6s} {sims.get(name).DESCRIPTION}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from ofc_mj import plotting, sims
+    from ofc_mj.sims.base import save_result
+
+    names = _resolve_names(args.names)
+    out = _writable_dir(args.out)
+    progress = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        progress = tqdm(total=len(names), unit="sim", file=sys.stderr)
+    for name in names:
+        module = sims.get(name)
+        config = module.Config.quick() if args.quick else module.Config()
+        if args.trials is not None:
+            config = dataclasses.replace(config, n_trials=args.trials)
+        if progress is not None:
+            progress.set_description(name)
+        t0 = time.perf_counter()
+        result = module.run(config, seed=args.seed, engine=args.engine)
+        result = dataclasses.replace(result, quick=bool(args.quick))
+
+        def fill(folder, result=result, module=module):
+            save_result(result, folder)
+            with plotting.style():
+                _save_figures(module.plot(result), folder)
+
+        folder = _write_atomically(out, name, fill)
+        if progress is not None:
+            progress.update(1)
+            held = sum(c.holds for c in result.claims)
+            progress.write(
+                f"{name}: {held}/{len(result.claims)} claims hold, "
+                f"{time.perf_counter() - t0:.1f} s -> {folder}"
+            )
+    if progress is not None:
+        progress.close()
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    from ofc_mj import plotting, sims
+    from ofc_mj.sims.base import load_result
+
+    names = _resolve_names(args.names)
+    for name in names:
+        folder = args.out / name
+        try:
+            result = load_result(folder)
+        except FileNotFoundError as exc:
+            raise CLIError(str(exc)) from None
+        with plotting.style():
+            written = _save_figures(sims.get(name).plot(result), folder)
+        print(f"{name}: {len(written)} files -> {folder}")
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    from ofc_mj import validate
+
+    out = _writable_dir(args.out)
+    kwargs = {"seed": args.seed, "progress": not args.quiet}
+    if args.trials is not None:
+        kwargs["n_trials"] = args.trials
+    report = validate.run(**kwargs)
+    path = validate.write(report, out)
+    print(validate.format_table(report))
+    print(f"-> {path}")
+    return 0 if report["passed"] else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = _parser().parse_args(argv)
+        return {"list": _cmd_list, "run": _cmd_run, "plot": _cmd_plot, "validate": _cmd_validate}[
+            args.command
+        ](args)
+    except CLIError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ofc-mj: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

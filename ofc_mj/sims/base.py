@@ -1,0 +1,187 @@
+"""What every simulation returns, and how it is saved and loaded.
+
+A simulation module ``ofc_mj.sims.simN_<name>`` provides::
+
+    NAME: str                 # "sim1"
+    DESCRIPTION: str          # one line, for ``ofc-mj list``
+    Config                    # frozen dataclass: paper defaults, field n_trials, Config.quick()
+    run(config, *, seed, engine="both") -> SimResult      # pure: no I/O, no plotting
+    plot(result) -> dict[str, matplotlib.figure.Figure]   # draws from result.data only
+
+``SimResult`` round-trips through a folder (``summary.json`` + ``data.npz``), so
+``plot`` works on a loaded result exactly as on a fresh one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import platform
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ENGINES",
+    "Claim",
+    "SimResult",
+    "check_engine",
+    "config_dict",
+    "load_result",
+    "save_result",
+    "versions",
+]
+
+ENGINES = ("linear", "mujoco")
+
+
+def check_engine(engine: str) -> tuple[str, ...]:
+    """Map ``"linear" | "mujoco" | "both"`` to the engines to run."""
+    if engine == "both":
+        return ENGINES
+    if engine in ENGINES:
+        return (engine,)
+    raise ValueError(f"engine must be one of 'linear', 'mujoco', 'both', got {engine!r}")
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON types from numpy scalars/arrays, tuples and dataclasses."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        value = dataclasses.asdict(value)
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class Claim:
+    """A claim of the paper, checked on a result.
+
+    ``holds`` is computed from the numbers in ``values``, never asserted.
+    """
+
+    id: str
+    text: str
+    holds: bool
+    values: Mapping[str, Any]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SimResult:
+    """The outcome of one simulation run.
+
+    Attributes:
+      sim: simulation name ("sim1", ...).
+      seed: the seed given to ``run``.
+      quick: whether the run used ``Config.quick()`` sizes.
+      config: the configuration as plain data.
+      expected_cost: the solver's expected cost (a float, or a mapping of
+        floats for simulations with several controllers).
+      metrics: ``{"linear": {...}, "mujoco": {...}}``, the engines that ran.
+      claims: the claims checked.
+      data: arrays needed to redraw every figure (saved to ``data.npz``).
+      runtime_s: wall time of ``run``.
+      notes: free text for the summary (readings, caveats).
+    """
+
+    sim: str
+    seed: int
+    quick: bool
+    config: Mapping[str, Any]
+    expected_cost: Any
+    metrics: Mapping[str, Mapping[str, Any]]
+    claims: Sequence[Claim]
+    data: Mapping[str, np.ndarray]
+    runtime_s: float
+    notes: str = ""
+    versions: Mapping[str, str] = dataclasses.field(default_factory=lambda: versions())
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` content."""
+        return _jsonable(
+            {
+                "sim": self.sim,
+                "seed": self.seed,
+                "quick": self.quick,
+                "config": self.config,
+                "expected_cost": self.expected_cost,
+                "metrics": self.metrics,
+                "claims": [dataclasses.asdict(c) for c in self.claims],
+                "runtime_s": self.runtime_s,
+                "versions": self.versions,
+                "notes": self.notes,
+            }
+        )
+
+    def claim(self, claim_id: str) -> Claim:
+        for c in self.claims:
+            if c.id == claim_id:
+                return c
+        ids = [c.id for c in self.claims]
+        raise KeyError(f"{self.sim} has no claim {claim_id!r}; it has {ids}")
+
+
+def config_dict(config: Any) -> dict[str, Any]:
+    """A frozen Config dataclass as plain data."""
+    return _jsonable(dataclasses.asdict(config))
+
+
+def versions() -> dict[str, str]:
+    """Versions of the software a result depends on."""
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for pkg in ("ofc_mj", "mujoco", "numpy", "scipy", "matplotlib"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = "unknown"
+    return out
+
+
+def save_result(result: SimResult, folder: Path) -> None:
+    """Write ``summary.json`` and ``data.npz`` into ``folder`` (which must exist)."""
+    folder = Path(folder)
+    with open(folder / "summary.json", "w", encoding="utf-8") as fh:
+        json.dump(result.summary(), fh, indent=2, allow_nan=False)
+        fh.write("\n")
+    np.savez_compressed(folder / "data.npz", **{k: np.asarray(v) for k, v in result.data.items()})
+
+
+def load_result(folder: Path) -> SimResult:
+    """Read a result written by :func:`save_result`."""
+    folder = Path(folder)
+    summary_path = folder / "summary.json"
+    if not summary_path.is_file():
+        raise FileNotFoundError(f"no summary.json in {folder}: run the simulation first")
+    with open(summary_path, encoding="utf-8") as fh:
+        s = json.load(fh)
+    with np.load(folder / "data.npz", allow_pickle=False) as npz:
+        data = {k: npz[k] for k in npz.files}
+    return SimResult(
+        sim=s["sim"],
+        seed=s["seed"],
+        quick=s["quick"],
+        config=s["config"],
+        expected_cost=s["expected_cost"],
+        metrics=s["metrics"],
+        claims=[Claim(**c) for c in s["claims"]],
+        data=data,
+        runtime_s=s["runtime_s"],
+        notes=s.get("notes", ""),
+        versions=s["versions"],
+    )

@@ -1,0 +1,231 @@
+r"""Linear model vs MuJoCo physics, for every plant: ``ofc-mj validate``.
+
+For each plant a representative task of the notes is built with
+:mod:`ofc_mj.tasks` (the plant's linear model from ``mjd_transitionFD``),
+solved, and run in both engines with common random numbers
+(:func:`ofc_mj.physics.compare`).  The plants are linear, so the per-trial
+state trajectories must agree to :data:`REL_TOL` relative (relative to the
+largest magnitude of each state component over the run); the report gives
+the largest deviation and where it occurs.
+
+For ``point_mass_2d`` with a first-order filter the linearised ``A``, ``B``
+are also checked against the notes' hand-written matrices (section 2).  The
+state of the notes is ``[p, v, f]``; MuJoCo's is ``[p, v, act]`` with
+``f = act / (1 - a)`` (``filterexact`` with gain ``1/(1-a)``, ERRATA 6), so the
+MuJoCo matrices are compared in the notes' units.  MuJoCo integrates with
+semi-implicit Euler (``v' = v + dt f/m`` then ``p' = p + dt v'``), the notes with
+explicit Euler (``p' = p + dt v``): the two differ exactly by ``dt^2/m`` in the
+position-force entries of ``A``; the check compares with the semi-implicit form
+and reports that difference.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ofc_mj.sims.common import ARM, POINT_MASS, Setting, load_linear_plant
+
+__all__ = ["CASES", "REL_TOL", "Case", "format_table", "notes_point_mass", "run", "write"]
+
+#: Largest relative state deviation between the engines that passes.
+REL_TOL = 1e-6
+#: Tolerance of the A/B check against the notes' matrices (finite differences: ~1e-12).
+AB_TOL = 1e-9
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """A plant and the task it is validated on."""
+
+    label: str
+    plant: str
+    params: tuple
+    setting: Setting
+    task: Callable  # (plant) -> (tasks.Task, build kwargs)
+
+
+def _reach(plant):
+    from ofc_mj import tasks
+
+    T = 60
+    x0 = np.asarray(plant.x0)[plant.position_index]
+    cons = [
+        tasks.point(plant, 30, x0 + 0.1),
+        tasks.point(plant, T, x0 + np.array([0.2, -0.05])[: x0.size]),
+    ]
+    return tasks.Task(T, cons, r=POINT_MASS.r), {}
+
+
+def _two_masses(plant):
+    from ofc_mj import tasks
+
+    return tasks.Task(50, [tasks.difference(plant, 50, 0, 1)], r=POINT_MASS.r), {
+        "x1": _with_positions(plant, [-0.1, 0.1])
+    }
+
+
+def _throw(plant):
+    from ofc_mj import tasks
+
+    release, T = 40, 55
+    cons = [tasks.point(plant, release, [0.7, 0.0])]
+    x1 = _with_positions(plant, [1.0, 0.3])
+    S1 = np.zeros((plant.nx, plant.nx))
+    S1[plant.position_index, plant.position_index] = 0.04**2
+    return tasks.Task(T, cons, r=POINT_MASS.r), {"x1": x1, "S1": S1, "release": release}
+
+
+def _arm(plant):
+    from ofc_mj import tasks
+
+    M = plant.params["M"]
+    P = 0.3 * M
+    steps, heights = (25, 50, 75, 100), (P + 0.3, P + 0.3, P - 0.3, P)
+    cons = [tasks.endpoint(plant, s, [h]) for s, h in zip(steps, heights, strict=True)]
+    return tasks.Task(100, cons, r=ARM.r, stop=None), {}
+
+
+def _with_positions(plant, positions):
+    x = np.array(plant.x0, dtype=float)
+    x[np.asarray(plant.position_index)[: len(positions)]] = positions
+    return x
+
+
+#: The plants validated by default (label, plant, params, setting, task).
+CASES: tuple[Case, ...] = (
+    Case("point_mass_2d(filter_order=1)", "point_mass_2d", (("filter_order", 1),),
+         dataclasses.replace(POINT_MASS, filter_order=1, delay=0), _reach),
+    Case("point_mass_2d(filter_order=2)", "point_mass_2d", (("filter_order", 2),), POINT_MASS,
+         _reach),
+    Case("two_masses_1d", "two_masses_1d", (), POINT_MASS, _two_masses),
+    Case("throwing_2d", "throwing_2d", (), POINT_MASS, _throw),
+    *(
+        Case(f"telescopic_arm(M={M})", "telescopic_arm", (("M", M),), ARM, _arm)
+        for M in (1, 2, 4, 10)
+    ),
+)
+
+
+def notes_point_mass(*, dt: float = 0.01, tau: float = 0.04, mass: float = 1.0):
+    """The notes' A (6x6 plant block) and B (6x2) of the first-order point mass."""
+    a = math.exp(-dt / tau)
+    A = np.eye(6)
+    A[0, 2] = A[1, 3] = dt
+    A[2, 4] = A[3, 5] = dt / mass
+    A[4, 4] = A[5, 5] = a
+    B = np.zeros((6, 2))
+    B[4, 0] = B[5, 1] = 1.0
+    return A, B
+
+
+def _ab_check() -> dict:
+    plant, model = load_linear_plant("point_mass_2d", filter_order=1)
+    gain = np.asarray(plant.force_gain, dtype=float)
+    S = np.ones(plant.nx)
+    S[np.asarray(plant.force_index)] = gain  # notes' state = S * MuJoCo state
+    A_mj = (S[:, None] * np.asarray(model.A)) / S[None, :]
+    B_mj = S[:, None] * np.asarray(model.B)
+    A_notes, B_notes = notes_point_mass(dt=plant.dt)
+    # MuJoCo's semi-implicit Euler: p' = p + dt v', so the p-f entries gain dt^2/m.
+    A_semi = A_notes.copy()
+    A_semi[0, 4] = A_semi[1, 5] = plant.dt**2 / 1.0
+    dev_A = float(np.abs(A_mj - A_semi).max())
+    dev_B = float(np.abs(B_mj - B_notes).max())
+    return {
+        "max_abs_A_deviation": dev_A,
+        "max_abs_B_deviation": dev_B,
+        "integrator_difference_dt2_over_m": float(np.abs(A_mj - A_notes).max()),
+        "passed": bool(dev_A < AB_TOL and dev_B < AB_TOL),
+        "note": "MuJoCo's A in the notes' units [p, v, f] vs the notes' A with MuJoCo's "
+        "semi-implicit Euler (p-f entries dt^2/m); B must reproduce f(t+dt) = a f(t) + u(t)",
+    }
+
+
+def run_case(case: Case, *, n_trials: int = 20, seed: int = 0) -> dict:
+    """Validate one plant; returns its ``validation.json`` entry."""
+    from ofc_mj import physics, solve, tasks
+
+    plant, model = load_linear_plant(case.plant, **dict(case.params))
+    task, kwargs = case.task(plant)
+    s = case.setting
+    noise = tasks.NoiseModel(s.sigma_u, s.sigma_s)
+    tp = tasks.build(model, plant, task, noise, delay=s.delay, **kwargs)
+    sol = solve(tp.problem)
+    cmp = physics.compare(tp, sol, n_trials=n_trials, rng=seed)
+    entry = {
+        "plant": case.label,
+        "max_abs_state_deviation": cmp.max_abs_state_deviation,
+        "max_rel_state_deviation": cmp.max_rel_state_deviation,
+        "where_max_rel": {"trial": cmp.where[0], "step": cmp.where[1], "state": cmp.where[2]},
+        "max_rel_control_deviation": cmp.max_rel_control_deviation,
+        "n_trials": cmp.n_trials,
+        "horizon": cmp.horizon,
+        "delay": s.delay,
+        "expected_cost": sol.cost,
+        "mean_cost_linear": float(np.mean(cmp.linear.cost)),
+        "mean_cost_mujoco": float(np.mean(cmp.physics.cost)),
+        "rel_tol": REL_TOL,
+        "passed": bool(cmp.max_rel_state_deviation < REL_TOL),
+    }
+    if case.plant == "point_mass_2d" and dict(case.params).get("filter_order") == 1:
+        entry["ab_check"] = _ab_check()
+        entry["passed"] = entry["passed"] and entry["ab_check"]["passed"]
+    return entry
+
+
+def run(*, n_trials: int = 20, seed: int = 0, cases=CASES, progress: bool = False) -> dict:
+    """Validate every plant of ``cases``; returns the ``validation.json`` content."""
+    if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
+        raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
+    entries = []
+    it = cases
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(cases, unit="plant", desc="validate")
+    for case in it:
+        entries.append(run_case(case, n_trials=n_trials, seed=seed))
+    return {
+        "rel_tol": REL_TOL,
+        "n_trials": n_trials,
+        "seed": seed,
+        "passed": all(e["passed"] for e in entries),
+        "plants": entries,
+    }
+
+
+def write(report: dict, out: Path) -> Path:
+    """Write ``out/validation.json`` (via a temporary file renamed into place)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "validation.json"
+    tmp = out / ".validation.json.partial"
+    tmp.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+def format_table(report: dict) -> str:
+    """A plain-text table of a validation report."""
+    rows = [f"{'plant':32s} {'trials':>6s} {'T':>4s} {'max abs dev':>12s} {'max rel dev':>12s}  ok"]
+    for e in report["plants"]:
+        rows.append(
+            f"{e['plant']:32s} {e['n_trials']:6d} {e['horizon']:4d} "
+            f"{e['max_abs_state_deviation']:12.3g} {e['max_rel_state_deviation']:12.3g}  "
+            f"{'yes' if e['passed'] else 'NO'}"
+        )
+        if "ab_check" in e:
+            ab = e["ab_check"]
+            rows.append(
+                f"{'  A/B vs notes (semi-implicit)':32s} {'':6s} {'':4s} "
+                f"{max(ab['max_abs_A_deviation'], ab['max_abs_B_deviation']):12.3g} {'':12s}  "
+                f"{'yes' if ab['passed'] else 'NO'}"
+            )
+    rows.append(f"all passed: {report['passed']} (relative tolerance {report['rel_tol']:g})")
+    return "\n".join(rows)

@@ -1,0 +1,48 @@
+"""ofc-mj validate: linear model vs MuJoCo for every plant, and the notes' A/B check."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ofc_mj import validate
+
+REQUIRED = {"plant", "max_abs_state_deviation", "max_rel_state_deviation", "n_trials", "horizon"}
+
+
+@pytest.mark.parametrize("case", validate.CASES, ids=lambda c: c.label)
+def test_every_plant_agrees_with_its_linear_model(case):
+    # Few trials and the full horizon: the plants are linear, so any physics the
+    # linear model misses shows up in every trial, not only in rare ones.
+    entry = validate.run_case(case, n_trials=3, seed=1)
+    assert REQUIRED <= entry.keys()
+    assert entry["max_rel_state_deviation"] < validate.REL_TOL, entry
+    assert entry["passed"]
+
+
+def test_point_mass_matrices_match_the_notes_up_to_the_integrator():
+    ab = validate._ab_check()
+    assert ab["passed"], ab
+    # The only difference from the notes' explicit Euler is dt^2/m in the p-f entries.
+    assert ab["integrator_difference_dt2_over_m"] == pytest.approx(0.01**2, rel=1e-9)
+
+
+def test_notes_matrices_are_the_printed_ones():
+    A, B = validate.notes_point_mass()
+    assert A[0, 2] == A[1, 3] == 0.01 and A[2, 4] == A[3, 5] == 0.01
+    assert A[4, 4] == pytest.approx(np.exp(-0.25))
+    assert B[4, 0] == B[5, 1] == 1.0 and np.count_nonzero(B) == 2
+
+
+def test_report_is_written_as_json(tmp_path):
+    report = validate.run(n_trials=2, cases=validate.CASES[:1])
+    path = validate.write(report, tmp_path)
+    loaded = json.loads(path.read_text())
+    assert loaded["passed"] is True
+    assert loaded["plants"][0]["ab_check"]["passed"] is True
+    assert "point_mass_2d" in validate.format_table(report)
+
+
+def test_bad_trial_count_is_rejected():
+    with pytest.raises(ValueError, match="n_trials must be a positive integer"):
+        validate.run(n_trials=0)

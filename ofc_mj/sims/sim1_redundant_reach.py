@@ -1,0 +1,304 @@
+r"""Sim 1: redundant reaching to a line (supplementary notes, section 3, Sim 1).
+
+A 1 kg 2D point mass, driven by two second-order force actuators, starts at rest
+at :math:`p(1) = (0.2, 0.2)` m and must end its movement on the line through the
+origin at :math:`\theta = -20^\circ`, stopping as in section 2.  With the unit vectors
+
+.. math::  d = (\cos\theta, \sin\theta) \ \text{(along the line)}, \qquad
+           n = (-\sin\theta, \cos\theta) \ \text{(across it)},
+
+the task error is :math:`(\tan\theta\, p_x(T) - p_y(T))^2 = (n \cdot p(T))^2/\cos^2\theta`:
+it penalises the across-line component of the endpoint only, so the along-line
+direction is redundant (task-irrelevant).  The optimal feedback controller
+corrects deviations only where they matter (minimal intervention), so the
+endpoint scatter is elongated along the line:
+
+.. math::  \frac{\mathrm{std}(d \cdot p(T))}{\mathrm{std}(n \cdot p(T))} > 2
+           \quad\text{(claim ``along_exceeds_across``)}.
+
+Cost (notes, section 2; built by :func:`ofc_mj.tasks.build`)::
+
+    Q_T = 1/(P+2) [ (tan(theta) p_x - p_y)^2 + (w_v v)^2 + (w_f f)^2 ],  P = 1,
+    R   = r / T I,
+
+Readings taken (every one is a :class:`Config` field or stated here):
+
+* **Horizon (ERRATA 5).**  "A movement that ends in 50 time steps" is read as
+  ``T = 50`` states :math:`x_1..x_{50}` (49 controls), the task error on
+  :math:`p(50)` as printed in the notes, and ``R = r/50 I``.  ``Config.horizon = 51``
+  gives the other reading (counting from t = 0).
+* **Task error scale (ERRATA 9).**  P = 1 (the line is one positional
+  constraint), so ``w = 1/3`` on the line row and on the stopping rows.
+* **Stopping** at ``T`` with the notes' ``w_v = 0.1``, ``w_f = 0.01`` on the
+  velocities and the forces ``f`` (not ``g``: ERRATA 7).
+* **Plant.**  ``plants.load("point_mass_2d", filter_order=2)``: second-order
+  filters ``g' = a g + u``, ``f' = a f + g``, ``tau1 = tau2 = 40`` ms (ERRATA 6-7),
+  MuJoCo's semi-implicit Euler (the linear model is its finite-difference
+  linearisation, so the controller is optimal for the plant that MuJoCo runs).
+* **Noise** (``common.POINT_MASS``, notes section 2): circular motor noise
+  ``sigma_u = 0.4`` (ERRATA 2, 4), sensory noise ``sigma_s = 0.4`` times
+  (0.01 m, 0.1 m/s, 1 N), feedback of position, velocity and force, 4 steps of
+  extra delay (ERRATA 8: the buffer starts with the sensors of :math:`x_1`),
+  ``r = 0.002``; constant, known initial state (``S1 = 0``).
+* **Target encoding.**  The constant-1 encoding (tasks' default); the line passes
+  through the origin, so its row has no constant term and the cost is invariant
+  to sliding the endpoint along the line.
+* **Trials.**  The notes give no trial count: ``n_trials = 1000`` by default
+  (``Config.quick()``: 200).  Standard deviations are sample values (ddof = 1)
+  about the engine's own mean endpoint.
+
+The notes report no numbers for this simulation (the main text shows the
+endpoint cloud); ``result.notes`` gives ours.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+
+import numpy as np
+
+from ofc_mj import plotting, tasks
+from ofc_mj.controller import solve
+from ofc_mj.sims import common
+from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
+
+__all__ = ["DESCRIPTION", "NAME", "Config", "plot", "run"]
+
+NAME = "sim1"
+DESCRIPTION = "Redundant reach to a line at -20 deg: endpoint variability along vs across it"
+
+#: The claim's threshold on std(along) / std(across) (the issue's statement of the claim).
+RATIO_THRESHOLD = 2.0
+
+
+def _check_int(name: str, value, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def _check_real(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite real number, got {value!r}")
+    return float(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Sim 1 parameters (paper defaults).
+
+    Attributes:
+      n_trials: Monte Carlo trials (the notes give none; >= 2).
+      horizon: T, the number of states (ERRATA 5: 50; 51 counts from t = 0).
+      start: initial position (m), at rest with zero force.
+      angle_deg: orientation of the target line through the origin (deg).
+      n_plotted: trials whose paths are kept for the figure.
+    """
+
+    n_trials: int = 1000
+    horizon: int = 50
+    start: tuple[float, float] = (0.2, 0.2)
+    angle_deg: float = -20.0
+    n_plotted: int = 40
+
+    def __post_init__(self):
+        _check_int("n_trials", self.n_trials, 2)
+        _check_int("horizon", self.horizon, 2)
+        _check_int("n_plotted", self.n_plotted, 0)
+        start = tuple(self.start)
+        if len(start) != 2:
+            raise ValueError(f"start must have shape (2,) (x, y in m), got {len(start)} entries")
+        object.__setattr__(self, "start", tuple(_check_real("start", v) for v in start))
+        angle = _check_real("angle_deg", self.angle_deg)
+        if abs(math.cos(math.radians(angle))) < 1e-9:
+            raise ValueError(f"angle_deg must not be vertical (tan undefined), got {angle}")
+        object.__setattr__(self, "angle_deg", angle)
+
+    @classmethod
+    def quick(cls) -> Config:
+        """The ``--quick`` size: 200 trials."""
+        return cls(n_trials=200)
+
+
+def _directions(angle_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors along (d) and across (n) the line."""
+    th = math.radians(angle_deg)
+    return np.array([math.cos(th), math.sin(th)]), np.array([-math.sin(th), math.cos(th)])
+
+
+def build_task(config: Config) -> tasks.TaskProblem:
+    """The Sim 1 :class:`ofc_mj.tasks.TaskProblem` for ``config``."""
+    s = common.POINT_MASS
+    plant, model = common.load_linear_plant("point_mass_2d", filter_order=s.filter_order)
+    T = config.horizon
+    x1 = np.array(plant.x0, dtype=float)
+    x1[np.asarray(plant.position_index)] = config.start
+    normal = (math.tan(math.radians(config.angle_deg)), -1.0)  # tan(theta) p_x - p_y = 0
+    task = tasks.Task(
+        T,
+        [tasks.line(plant, T, normal, 0.0)],
+        r=s.r,
+        stop=tasks.Stop(w_v=s.w_v, w_f=s.w_f),
+        P=1,
+    )
+    noise = tasks.NoiseModel(s.sigma_u, s.sigma_s)
+    return tasks.build(model, plant, task, noise, delay=s.delay, x1=x1)
+
+
+def _metrics(endpoints: np.ndarray, d: np.ndarray, n: np.ndarray) -> dict:
+    along = endpoints @ d
+    across = endpoints @ n
+    std_along = float(along.std(ddof=1))
+    std_across = float(across.std(ddof=1))
+    if not std_across > 0:
+        raise FloatingPointError(f"endpoint std across the line is {std_across}: no variability")
+    out = {
+        "endpoint_std_along_line_m": std_along,
+        "endpoint_std_across_line_m": std_across,
+        "endpoint_std_ratio_along_across": std_along / std_across,
+        "mean_endpoint_m": [float(v) for v in endpoints.mean(axis=0)],
+        "mean_distance_to_line_m": float(across.mean()),
+    }
+    common.finite_or_raise(
+        "sim1 metrics",
+        [std_along, std_across, out["mean_distance_to_line_m"], *out["mean_endpoint_m"]],
+    )
+    return out
+
+
+def _claims(metrics: dict) -> list[Claim]:
+    values = {
+        e: {
+            "endpoint_std_along_line_m": m["endpoint_std_along_line_m"],
+            "endpoint_std_across_line_m": m["endpoint_std_across_line_m"],
+            "ratio": m["endpoint_std_ratio_along_across"],
+        }
+        for e, m in metrics.items()
+    }
+    holds = all(v["ratio"] > RATIO_THRESHOLD for v in values.values())
+    return [
+        Claim(
+            id="along_exceeds_across",
+            text=(
+                "Endpoint variability along the task-irrelevant direction (the line) exceeds "
+                f"the task-relevant one (across it): std ratio along/across > {RATIO_THRESHOLD:g} "
+                "in every engine"
+            ),
+            holds=bool(holds),
+            values={"threshold": RATIO_THRESHOLD, **values},
+        )
+    ]
+
+
+def run(config: Config, *, seed, engine: str = "both") -> SimResult:
+    """Run Sim 1 (see the module docstring); pure, no I/O."""
+    if not isinstance(config, Config):
+        raise ValueError(f"config must be a sim1 Config, got {type(config).__name__}")
+    engines = check_engine(engine)
+    with common.Timer() as timer:
+        tp = build_task(config)
+        solution = solve(tp.problem)
+        trajs = common.run_engines(
+            tp, solution, n_trials=config.n_trials, seed=seed, engine=engine
+        )
+        pos = np.asarray(tp.plant.position_index)
+        d, n = _directions(config.angle_deg)
+        metrics, data = {}, {}
+        k = min(config.n_plotted, config.n_trials)
+        for e in engines:
+            p = common.plant_states(tp, trajs[e])[..., pos]  # (N, T, 2)
+            metrics[e] = _metrics(p[:, -1], d, n)
+            data[f"endpoints_{e}"] = p[:, -1]
+            data[f"paths_{e}"] = p[:k]
+        data["start_m"] = np.array(config.start)
+        data["line_direction"] = d
+        claims = _claims(metrics)
+    first = metrics[engines[0]]
+    notes = (
+        f"Readings: T = {config.horizon} states (ERRATA 5), P = 1 (w = 1/3, ERRATA 9), stopping "
+        f"at T, second-order filters, 4-step extra delay, sigma_u = sigma_s = 0.4, r = 0.002. "
+        f"{config.n_trials} trials ({engines[0]}): endpoint std along the line "
+        f"{1e3 * first['endpoint_std_along_line_m']:.1f} mm, across "
+        f"{1e3 * first['endpoint_std_across_line_m']:.1f} mm, ratio "
+        f"{first['endpoint_std_ratio_along_across']:.2f} (claim: > {RATIO_THRESHOLD:g}); mean "
+        f"endpoint ({first['mean_endpoint_m'][0]:.4f}, {first['mean_endpoint_m'][1]:.4f}) m, "
+        f"{1e3 * first['mean_distance_to_line_m']:.1f} mm from the line. The notes give no "
+        f"numbers; the main text shows the endpoint cloud elongated along the line."
+    )
+    return SimResult(
+        sim=NAME,
+        seed=seed,
+        quick=False,
+        config=config_dict(config),
+        expected_cost=float(solution.cost),
+        metrics=metrics,
+        claims=claims,
+        data=data,
+        runtime_s=timer.seconds,
+        notes=notes,
+    )
+
+
+def _engine_note(engines) -> str:
+    labels = [plotting.ENGINE_LABEL.get(e, e) for e in engines]
+    if len(labels) == 1:
+        return labels[0]
+    sides = ("left", "right")
+    return ", ".join(f"{lab} ({side})" for lab, side in zip(labels, sides, strict=False))
+
+
+def plot(result: SimResult) -> dict:
+    """``{"sim1_endpoints": Figure}``: paths and endpoints per engine, drawn from saved data.
+
+    Top row: a subset of paths, all endpoints and the target line; bottom row:
+    the endpoint cloud around its mean, same scale along both axes.
+    """
+    engines = [e for e in ("linear", "mujoco") if f"endpoints_{e}" in result.data]
+    if not engines:
+        raise ValueError("result.data has no endpoints_<engine> arrays: not a sim1 result")
+    d = np.asarray(result.data["line_direction"], dtype=float)
+    start = np.asarray(result.data["start_m"], dtype=float)
+    angle = math.degrees(math.atan2(d[1], d[0]))
+    fig, axes = plotting.new_figure(
+        2, len(engines), figsize=(4.2 * len(engines), 8.0), squeeze=False
+    )
+    for j, e in enumerate(engines):
+        ends = np.asarray(result.data[f"endpoints_{e}"])
+        paths = np.asarray(result.data[f"paths_{e}"])
+        m = result.metrics[e]
+        mean = np.asarray(m["mean_endpoint_m"], dtype=float)
+        top, bottom = axes[0, j], axes[1, j]
+
+        for path in paths:
+            top.plot(path[:, 0], path[:, 1], color="0.6", lw=0.6, alpha=0.7)
+        pts = np.vstack([start[None], ends, np.zeros((1, 2)), *paths])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        centre, half = 0.5 * (lo + hi), 0.55 * float((hi - lo).max())
+        top.set_xlim(centre[0] - half, centre[0] + half)
+        top.set_ylim(centre[1] - half, centre[1] + half)
+        top.plot(*start, "ko", ms=5, label="start")
+        top.set_title(f"{plotting.ENGINE_LABEL.get(e, e)}: {len(paths)} of {len(ends)} paths")
+
+        half = 4.0 * max(m["endpoint_std_along_line_m"], m["endpoint_std_across_line_m"])
+        bottom.set_xlim(mean[0] - half, mean[0] + half)
+        bottom.set_ylim(mean[1] - half, mean[1] + half)
+        bottom.set_title(
+            f"endpoints: SD along {1e3 * m['endpoint_std_along_line_m']:.1f} mm, "
+            f"across {1e3 * m['endpoint_std_across_line_m']:.1f} mm\n"
+            f"ratio along/across {m['endpoint_std_ratio_along_across']:.2f}"
+        )
+        for ax in (top, bottom):
+            ax.axline((0.0, 0.0), (d[0], d[1]), color="C1", lw=1.2,
+                      label=f"target line ({angle:g} deg)")
+            ax.scatter(ends[:, 0], ends[:, 1], s=4, color="C0", alpha=0.5, lw=0,
+                       label="endpoints")
+            ax.plot(*mean, "x", color="C3", ms=8, mew=2, label="mean endpoint")
+            ax.set_aspect("equal", adjustable="box")
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+            ax.legend(loc="upper right")
+    fig.get_layout_engine().set(rect=(0.0, 0.025, 1.0, 0.975))  # room for the engine note
+    plotting.engine_note(fig, _engine_note(engines), extra=f"seed {result.seed}")
+    return {"sim1_endpoints": fig}

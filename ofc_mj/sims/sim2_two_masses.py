@@ -1,0 +1,282 @@
+r"""Sim 2: two masses that must meet (supplementary notes, section 3, Sim 2).
+
+Two 1D point masses of 1 kg, each driven by one second-order force actuator,
+start at rest at :math:`p_1(1) = -0.1` m and :math:`p_2(1) = 0.1` m.  After 50 time
+steps they must have stopped at the same place; where that place is, the task
+does not say.  The only positional cost is the relative constraint
+
+.. math::  Q_T = \tfrac{1}{P+2}\left[(p_1(T) - p_2(T))^2 + w_v^2 (v_1^2 + v_2^2)
+           + w_f^2 (f_1^2 + f_2^2)\right], \qquad P = 1,
+
+and ``R = r/T I``.  The common position :math:`(p_1 + p_2)/2` has no cost at any
+time: the difference row is homogeneous (its target 0 gives the constant-1
+entry of the state a zero coefficient), so the whole problem is invariant under
+shifting both masses together.  The optimal controller therefore corrects
+deviations of the difference and leaves the common mode to the noise (minimal
+intervention), which makes the final positions positively correlated and their
+difference less variable than either position:
+
+.. math::  \mathrm{std}(p_1 - p_2) < \min(\mathrm{std}\,p_1, \mathrm{std}\,p_2)
+           \quad\text{and}\quad \mathrm{corr}(p_1, p_2) > 0.5
+           \quad\text{(claim ``difference_controlled``)}
+
+(for independent positions of equal spread the difference would be :math:`\sqrt 2`
+times more variable than each).  The estimator is untouched by this: both
+positions are sensed and estimated as usual; only the control law ignores the
+common mode.
+
+Readings taken (every one is a :class:`Config` field or stated here):
+
+* **Horizon (ERRATA 5).**  "Stop after 50 time steps" is read as ``T = 50``
+  states :math:`x_1..x_{50}` (49 controls), the error on :math:`p(50)` as printed,
+  ``R = r/50 I``; ``Config.horizon = 51`` gives the other reading.
+* **Task error scale (ERRATA 9).**  P = 1 (the difference), ``w = 1/3``.
+* **Stopping** at ``T``, ``w_v = 0.1``, ``w_f = 0.01``, on ``v`` and the forces
+  ``f`` of both masses (ERRATA 7).
+* **Plant.**  ``plants.load("two_masses_1d")``: two independent slide joints,
+  second-order filters ``tau1 = tau2 = 40`` ms (ERRATA 6-7), MuJoCo's
+  semi-implicit Euler (the linear model is its finite-difference linearisation).
+* **Motor noise.**  "Each driven with one ... actuator": the noise of the two
+  actuators is independent, ``C_i = sigma_u e_i e_i'`` (tasks'
+  ``motor="independent"``, the default for this plant), ``sigma_u = 0.4``.
+* **Sensors** (``common.POINT_MASS``): position, velocity and force of both
+  masses, ``sigma_s = 0.4`` times (0.01 m, 0.1 m/s, 1 N), 4 steps of extra delay
+  (ERRATA 8), ``r = 0.002``; known initial state (``S1 = 0``).
+* **Trials.**  The notes give no trial count: ``n_trials = 1000`` by default
+  (``Config.quick()``: 200).  Standard deviations are sample values (ddof = 1),
+  the correlation is Pearson's.
+
+The notes report no numbers for this simulation; ``result.notes`` gives ours.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+
+import numpy as np
+
+from ofc_mj import plotting, tasks
+from ofc_mj.controller import solve
+from ofc_mj.sims import common
+from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
+
+__all__ = ["DESCRIPTION", "NAME", "Config", "plot", "run"]
+
+NAME = "sim2"
+DESCRIPTION = "Two 1D masses that must end together: the difference is controlled, not positions"
+
+#: The claim's bound on the correlation of the final positions (the issue's statement).
+CORR_THRESHOLD = 0.5
+
+
+def _check_int(name: str, value, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Sim 2 parameters (paper defaults).
+
+    Attributes:
+      n_trials: Monte Carlo trials (the notes give none; >= 3 for a correlation).
+      horizon: T, the number of states (ERRATA 5: 50; 51 counts from t = 0).
+      start: initial positions (p1, p2) in m, at rest with zero force.
+      n_plotted: trials whose position traces are kept for the figure.
+    """
+
+    n_trials: int = 1000
+    horizon: int = 50
+    start: tuple[float, float] = (-0.1, 0.1)
+    n_plotted: int = 30
+
+    def __post_init__(self):
+        _check_int("n_trials", self.n_trials, 3)
+        _check_int("horizon", self.horizon, 2)
+        _check_int("n_plotted", self.n_plotted, 0)
+        start = tuple(self.start)
+        if len(start) != 2:
+            raise ValueError(f"start must have shape (2,) (p1, p2 in m), got {len(start)} entries")
+        for v in start:
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+                raise ValueError(f"start must hold finite real numbers, got {start!r}")
+        object.__setattr__(self, "start", tuple(float(v) for v in start))
+
+    @classmethod
+    def quick(cls) -> Config:
+        """The ``--quick`` size: 200 trials."""
+        return cls(n_trials=200)
+
+
+def build_task(config: Config) -> tasks.TaskProblem:
+    """The Sim 2 :class:`ofc_mj.tasks.TaskProblem` for ``config``."""
+    s = common.POINT_MASS
+    plant, model = common.load_linear_plant("two_masses_1d")
+    T = config.horizon
+    x1 = np.array(plant.x0, dtype=float)
+    x1[np.asarray(plant.position_index)] = config.start
+    task = tasks.Task(
+        T,
+        [tasks.difference(plant, T, 0, 1, 0.0)],
+        r=s.r,
+        stop=tasks.Stop(w_v=s.w_v, w_f=s.w_f),
+        P=1,
+    )
+    noise = tasks.NoiseModel(s.sigma_u, s.sigma_s, motor="independent")
+    return tasks.build(model, plant, task, noise, delay=s.delay, x1=x1)
+
+
+def _metrics(final: np.ndarray) -> dict:
+    p1, p2 = final[:, 0], final[:, 1]
+    std1, std2 = float(p1.std(ddof=1)), float(p2.std(ddof=1))
+    if not (std1 > 0 and std2 > 0):
+        raise FloatingPointError(f"final positions do not vary (std {std1}, {std2})")
+    out = {
+        "final_std_p1_m": std1,
+        "final_std_p2_m": std2,
+        "final_std_difference_m": float((p1 - p2).std(ddof=1)),
+        "final_corr_p1_p2": float(np.corrcoef(p1, p2)[0, 1]),
+        "final_mean_p1_m": float(p1.mean()),
+        "final_mean_p2_m": float(p2.mean()),
+        "final_mean_difference_m": float((p1 - p2).mean()),
+    }
+    common.finite_or_raise("sim2 metrics", out.values())
+    return out
+
+
+def _claims(metrics: dict) -> list[Claim]:
+    values = {}
+    holds = True
+    for e, m in metrics.items():
+        smaller = m["final_std_difference_m"] < min(m["final_std_p1_m"], m["final_std_p2_m"])
+        correlated = m["final_corr_p1_p2"] > CORR_THRESHOLD
+        holds = holds and smaller and correlated
+        values[e] = {
+            "final_std_p1_m": m["final_std_p1_m"],
+            "final_std_p2_m": m["final_std_p2_m"],
+            "final_std_difference_m": m["final_std_difference_m"],
+            "final_corr_p1_p2": m["final_corr_p1_p2"],
+            "difference_less_variable": bool(smaller),
+            "correlated": bool(correlated),
+        }
+    return [
+        Claim(
+            id="difference_controlled",
+            text=(
+                "The controller controls the difference of the final positions, not the "
+                "positions: std(p1 - p2) < std(p1) and std(p2), and corr(p1, p2) > "
+                f"{CORR_THRESHOLD:g}, in every engine"
+            ),
+            holds=bool(holds),
+            values={"corr_threshold": CORR_THRESHOLD, **values},
+        )
+    ]
+
+
+def run(config: Config, *, seed, engine: str = "both") -> SimResult:
+    """Run Sim 2 (see the module docstring); pure, no I/O."""
+    if not isinstance(config, Config):
+        raise ValueError(f"config must be a sim2 Config, got {type(config).__name__}")
+    engines = check_engine(engine)
+    with common.Timer() as timer:
+        tp = build_task(config)
+        solution = solve(tp.problem)
+        trajs = common.run_engines(
+            tp, solution, n_trials=config.n_trials, seed=seed, engine=engine
+        )
+        pos = np.asarray(tp.plant.position_index)
+        k = min(config.n_plotted, config.n_trials)
+        metrics, data = {}, {}
+        for e in engines:
+            p = common.plant_states(tp, trajs[e])[..., pos]  # (N, T, 2)
+            metrics[e] = _metrics(p[:, -1])
+            data[f"final_{e}"] = p[:, -1]
+            data[f"positions_{e}"] = p[:k]
+        data["time_s"] = np.arange(config.horizon) * tp.plant.model.opt.timestep
+        data["start_m"] = np.array(config.start)
+        claims = _claims(metrics)
+    first = metrics[engines[0]]
+    notes = (
+        f"Readings: T = {config.horizon} states (ERRATA 5), P = 1 (w = 1/3, ERRATA 9), stopping "
+        f"at T, independent motor noise per actuator, second-order filters, 4-step extra delay, "
+        f"sigma_u = sigma_s = 0.4, r = 0.002. {config.n_trials} trials ({engines[0]}): final std "
+        f"p1 {1e3 * first['final_std_p1_m']:.2f} mm, p2 {1e3 * first['final_std_p2_m']:.2f} mm, "
+        f"p1 - p2 {1e3 * first['final_std_difference_m']:.2f} mm, corr "
+        f"{first['final_corr_p1_p2']:.2f} (claim: difference std below both, corr > "
+        f"{CORR_THRESHOLD:g}); mean final positions {1e3 * first['final_mean_p1_m']:.2f} mm, "
+        f"{1e3 * first['final_mean_p2_m']:.2f} mm. The notes give no numbers."
+    )
+    return SimResult(
+        sim=NAME,
+        seed=seed,
+        quick=False,
+        config=config_dict(config),
+        expected_cost=float(solution.cost),
+        metrics=metrics,
+        claims=claims,
+        data=data,
+        runtime_s=timer.seconds,
+        notes=notes,
+    )
+
+
+def _engine_note(engines) -> str:
+    labels = [plotting.ENGINE_LABEL.get(e, e) for e in engines]
+    if len(labels) == 1:
+        return labels[0]
+    sides = ("top", "bottom")
+    return ", ".join(f"{lab} ({side})" for lab, side in zip(labels, sides, strict=False))
+
+
+def plot(result: SimResult) -> dict:
+    """``{"sim2_two_masses": Figure}``, drawn from saved data.
+
+    One row per engine: left, position traces of both masses for a subset of
+    trials; right, final p1 against final p2 for all trials with the line p1 = p2.
+    """
+    engines = [e for e in ("linear", "mujoco") if f"final_{e}" in result.data]
+    if not engines:
+        raise ValueError("result.data has no final_<engine> arrays: not a sim2 result")
+    t = np.asarray(result.data["time_s"], dtype=float)
+    fig, axes = plotting.new_figure(
+        len(engines), 2, figsize=(9.0, 3.9 * len(engines)), squeeze=False,
+        gridspec_kw={"width_ratios": (1.5, 1.0)},
+    )
+    for i, e in enumerate(engines):
+        final = np.asarray(result.data[f"final_{e}"])
+        traces = np.asarray(result.data[f"positions_{e}"])
+        m = result.metrics[e]
+        label = plotting.ENGINE_LABEL.get(e, e)
+        left, right = axes[i]
+        for j, trace in enumerate(traces):
+            left.plot(t, trace[:, 0], color="C0", lw=0.6, alpha=0.6,
+                      label="mass 1" if j == 0 else None)
+            left.plot(t, trace[:, 1], color="C1", lw=0.6, alpha=0.6,
+                      label="mass 2" if j == 0 else None)
+        left.set_xlabel("time (s)")
+        left.set_ylabel("position (m)")
+        left.set_title(f"{label}: {len(traces)} of {len(final)} trials")
+        left.legend(loc="upper right")
+
+        right.scatter(final[:, 0], final[:, 1], s=4, color="C0", alpha=0.5, lw=0,
+                      label="final (p1, p2)")
+        right.axline((0.0, 0.0), slope=1.0, color="C1", lw=1.2, label="p1 = p2")
+        centre = final.mean(axis=0)
+        half = 4.0 * max(m["final_std_p1_m"], m["final_std_p2_m"])
+        right.set_xlim(centre[0] - half, centre[0] + half)
+        right.set_ylim(centre[1] - half, centre[1] + half)
+        right.set_aspect("equal", adjustable="box")
+        right.set_xlabel("final p1 (m)")
+        right.set_ylabel("final p2 (m)")
+        right.set_title(
+            f"SD p1 {1e3 * m['final_std_p1_m']:.1f} mm, p2 {1e3 * m['final_std_p2_m']:.1f} mm,\n"
+            f"p1 - p2 {1e3 * m['final_std_difference_m']:.1f} mm; "
+            f"corr {m['final_corr_p1_p2']:.2f}"
+        )
+        right.legend(loc="upper left")
+    fig.get_layout_engine().set(rect=(0.0, 0.025, 1.0, 0.975))  # room for the engine note
+    plotting.engine_note(fig, _engine_note(engines), extra=f"seed {result.seed}")
+    return {"sim2_two_masses": fig}

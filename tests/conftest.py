@@ -1,0 +1,5 @@
+"""Test configuration: draw figures off-screen."""
+
+import matplotlib
+
+matplotlib.use("Agg")

@@ -1,0 +1,177 @@
+"""Tests of ofc_mj.sims.sim2_two_masses (Sim 2: two masses that must end together)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from ofc_mj.sims import sim2_two_masses as sim2
+from ofc_mj.sims.base import load_result, save_result
+
+REQUIRED = (
+    "final_std_p1_m",
+    "final_std_p2_m",
+    "final_std_difference_m",
+    "final_corr_p1_p2",
+    "final_mean_p1_m",
+    "final_mean_p2_m",
+)
+#: Linear model vs MuJoCo: same noise draws (common random numbers), an exactly
+#: affine plant step and its finite-difference linear model, so trajectories agree
+#: to rounding (~1e-13 relative; measured 1e-14 absolute); the metrics, smooth
+#: functions of them, agree far inside this project-wide engine-agreement
+#: tolerance (tests/test_physics.py AGREE_RTOL). Not a statistical tolerance.
+#: The mean positions are ~5e-4 m, differences of larger numbers, hence an atol
+#: of 1e-6 of the 0.1 m scale of the movement as well.
+AGREE_RTOL = 1e-6
+AGREE_ATOL = 1e-7
+
+
+@pytest.fixture(scope="module")
+def result():
+    return sim2.run(sim2.Config.quick(), seed=0, engine="both")
+
+
+def test_quick_summary_has_required_keys(result):
+    s = result.summary()
+    for key in ("sim", "seed", "quick", "config", "expected_cost", "metrics", "claims",
+                "runtime_s", "versions"):
+        assert key in s
+    assert s["sim"] == "sim2" and s["seed"] == 0
+    assert set(s["metrics"]) == {"linear", "mujoco"}
+    for engine in ("linear", "mujoco"):
+        for key in REQUIRED:
+            assert isinstance(s["metrics"][engine][key], float)
+    assert s["config"]["n_trials"] == 200
+    assert isinstance(s["expected_cost"], float) and s["expected_cost"] > 0
+    assert [c["id"] for c in s["claims"]] == ["difference_controlled"]
+
+
+def test_claim_holds(result):
+    # Theory guarantees it (the common mode has no cost). Statistical margin at
+    # N = 200: the standard error of a correlation r is about (1 - r^2)/sqrt(N),
+    # 0.03 for r ~ 0.8, so 0.5 is ~10 standard errors below; the sample stds have
+    # relative standard error 1/sqrt(2(N-1)) = 5%, and std(p1 - p2) is ~35% below
+    # each position's.
+    claim = result.claim("difference_controlled")
+    assert claim.holds
+    for engine in ("linear", "mujoco"):
+        v = claim.values[engine]
+        assert v["difference_less_variable"] and v["correlated"]
+        assert v["final_corr_p1_p2"] > sim2.CORR_THRESHOLD
+
+
+def test_claim_is_computed_not_asserted():
+    # independent positions of equal spread: difference sqrt(2) x more variable
+    indep = {"final_std_p1_m": 0.01, "final_std_p2_m": 0.01,
+             "final_std_difference_m": 0.0141, "final_corr_p1_p2": 0.0}
+    weak = {**indep, "final_std_difference_m": 0.009, "final_corr_p1_p2": 0.4}
+    good = {**indep, "final_std_difference_m": 0.005, "final_corr_p1_p2": 0.8}
+    assert not sim2._claims({"linear": indep})[0].holds
+    assert not sim2._claims({"linear": weak})[0].holds
+    assert not sim2._claims({"linear": good, "mujoco": indep})[0].holds
+    assert sim2._claims({"linear": good, "mujoco": good})[0].holds
+
+
+def test_metrics_follow_from_the_final_positions(result):
+    for engine in ("linear", "mujoco"):
+        final = result.data[f"final_{engine}"]
+        traces = result.data[f"positions_{engine}"]
+        assert final.shape == (200, 2) and traces.shape == (30, 50, 2)
+        np.testing.assert_array_equal(traces[:, -1], final[:30])
+        np.testing.assert_allclose(traces[:, 0], [[-0.1, 0.1]] * 30)
+        m = result.metrics[engine]
+        p1, p2 = final.T
+        np.testing.assert_allclose(m["final_std_p1_m"], p1.std(ddof=1), rtol=1e-12)
+        np.testing.assert_allclose(m["final_std_p2_m"], p2.std(ddof=1), rtol=1e-12)
+        np.testing.assert_allclose(m["final_std_difference_m"], (p1 - p2).std(ddof=1),
+                                   rtol=1e-12)
+        np.testing.assert_allclose(m["final_corr_p1_p2"], np.corrcoef(p1, p2)[0, 1],
+                                   rtol=1e-12)
+        # they meet: a loose bound, 10% of the 0.2 m start gap; the standard error of
+        # the mean difference, std(p1 - p2)/sqrt(N), is ~4e-4 m and the effort bias ~1e-3 m
+        assert abs(m["final_mean_difference_m"]) < 0.02
+    np.testing.assert_allclose(result.data["time_s"], np.arange(50) * 0.01)
+
+
+def test_engines_agree(result):
+    lin, mj = result.metrics["linear"], result.metrics["mujoco"]
+    for key in REQUIRED:
+        np.testing.assert_allclose(mj[key], lin[key], rtol=AGREE_RTOL, atol=AGREE_ATOL,
+                                   err_msg=key)
+
+
+def test_task_reading():
+    """T = 50, R = r/50, Q_T = (p1 - p2)^2 / 3 + stopping / 3: no cost on the common position."""
+    tp = sim2.build_task(sim2.Config())
+    prob = tp.problem
+    assert prob.T == 50
+    np.testing.assert_allclose(prob.R[0], 0.002 / 50 * np.eye(2), rtol=1e-15)
+    assert not np.any(prob.Q[:-1])
+    common_mode = np.zeros(prob.n)
+    common_mode[:2] = 1.0
+    np.testing.assert_array_equal(prob.Q[-1] @ common_mode, 0.0)
+    z = np.zeros(prob.n)
+    z[:2] = [0.03, -0.01]
+    np.testing.assert_allclose(z @ prob.Q[-1] @ z, 0.04**2 / 3, rtol=1e-12)
+    np.testing.assert_allclose(prob.x1[:2], [-0.1, 0.1])
+    # independent motor noise, one matrix per actuator
+    assert prob.C.shape == (2, 2, 2)
+    np.testing.assert_array_equal(prob.C[0], [[0.4, 0.0], [0.0, 0.0]])
+    np.testing.assert_array_equal(prob.C[1], [[0.0, 0.0], [0.0, 0.4]])
+
+
+def test_deterministic(result):
+    again = sim2.run(sim2.Config.quick(), seed=0, engine="both")
+    a, b = result.summary(), again.summary()
+    a.pop("runtime_s")
+    b.pop("runtime_s")
+    assert a == b
+    for key, value in result.data.items():
+        np.testing.assert_array_equal(again.data[key], value)
+
+
+def test_plot_from_saved_result(result, tmp_path):
+    save_result(result, tmp_path)
+    loaded = load_result(tmp_path)
+    assert loaded.metrics == result.summary()["metrics"]
+    figs = sim2.plot(loaded)
+    assert set(figs) == {"sim2_two_masses"}
+    fig = figs["sim2_two_masses"]
+    try:
+        axes = fig.get_axes()
+        assert len(axes) == 4
+        assert [ax.get_xlabel() for ax in axes] == ["time (s)", "final p1 (m)"] * 2
+        assert [ax.get_ylabel() for ax in axes] == ["position (m)", "final p2 (m)"] * 2
+        texts = " ".join(t.get_text() for t in fig.texts)
+        assert "linear model" in texts and "MuJoCo physics" in texts
+        fig.savefig(tmp_path / "sim2.png")
+    finally:
+        plt.close(fig)
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="n_trials"):
+        sim2.Config(n_trials=2)
+    with pytest.raises(ValueError, match="horizon"):
+        sim2.Config(horizon=0)
+    with pytest.raises(ValueError, match="start must have shape"):
+        sim2.Config(start=(0.1,))
+    with pytest.raises(ValueError, match="start must hold finite"):
+        sim2.Config(start=(0.1, float("nan")))
+    with pytest.raises(ValueError, match="n_trials"):
+        dataclasses.replace(sim2.Config(), n_trials=True)
+    with pytest.raises(ValueError, match="engine"):
+        sim2.run(sim2.Config.quick(), seed=0, engine="all")
+    with pytest.raises(ValueError, match="config must be a sim2 Config"):
+        sim2.run(object(), seed=0)
+
+
+@pytest.mark.slow
+def test_default_size():
+    res = sim2.run(sim2.Config(), seed=0)
+    assert res.config["n_trials"] == 1000
+    assert res.claim("difference_controlled").holds

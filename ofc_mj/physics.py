@@ -57,6 +57,7 @@ import os
 import mujoco
 import mujoco.batch
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ofc_mj import plants
 from ofc_mj.problem import Problem
@@ -282,7 +283,13 @@ def run(
         )
         raise PhysicsError(reason, trials=trials, step=t + 1, partial=partial)
 
-    with _no_python_act_dyn(), np.errstate(over="ignore", invalid="ignore"):
+    # BLAS threads on these (N, n) x (n, n) products only contend with the
+    # batch's stepping threads: one BLAS thread runs the loop 4x faster here.
+    with (
+        _no_python_act_dyn(),
+        threadpool_limits(limits=1, user_api="blas"),
+        np.errstate(over="ignore", invalid="ignore"),
+    ):
         batch = mujoco.batch.Batch(mjm, N, nthread)
         qpos, qvel, act = batch.bind("qpos"), batch.bind("qvel"), batch.bind("act")
         ctrl = batch.bind("ctrl")

@@ -1,0 +1,534 @@
+r"""Sim 6: a trajectory-tracking controller for Sim 5's throw, judged by Sim 5's cost.
+
+Notes, section 3, Sim 6: the average trajectory of Sim 5's task-optimal
+controller is turned into a desired trajectory, its average hand positions at
+10 points equally spaced in time, which are the spatial targets of a tracking
+task (through the constant-1 state: ``Q_t = D_t' D_t / (P + 2)`` with
+``D_t = [-I_pos, ..., p^*(t)]``, notes section 2), with no stopping term.  Its
+optimal feedback controller is computed with the same solver
+(:func:`ofc_mj.solve`).  Both controllers are then run, by Monte Carlo, on Sim
+5's problem (same plant, noise, delay, initial-state spread) and scored by Sim
+5's full cost
+
+.. math::  J = \sum_{t=1}^{T} x_t' Q^{(5)}_t x_t + \sum_{t=1}^{T-1} u_t' R u_t ,
+
+with Sim 5's ``Q`` and ``R`` on every trajectory.  Theory: the task-optimal
+controller minimises the expected ``J`` over the controllers of this
+filter/feedback form (the solver's mutually optimal ``K``, ``L``), so the
+tracking controller's ``J`` is higher; the difference is what tracking costs
+the task.
+
+Readings taken here (parameters of :class:`Config` where a user could want another):
+
+* Task geometry, noise, delay, time grid: Sim 5's (:class:`ofc_mj.sims.sim5_throwing.ThrowTask`),
+  built by :func:`ofc_mj.sims.sim5_throwing.build` with the tracking constraints and no
+  stopping term, so both problems share the state layout, dynamics, noise and
+  ``R`` (checked before use: :func:`check_same_layout`) and Sim 5's ``Q``
+  applies to the tracking controller's trajectories unchanged.
+* "Average trajectory": the exact mean path of Sim 5's controller in the linear
+  model, ``Solution.x_mean`` (noise-free mean, no Monte Carlo error).
+* "10 points equally spaced in time": steps ``k T / 10``, ``k = 1..10``
+  (90, 180, ..., 900 ms; the start is fixed by ``x_1``); ``n_points`` is a parameter.
+* Task-error scale ``1 / (P + 2)`` with ``P = 10`` (ERRATA 9; kept without the
+  stopping term, as :mod:`ofc_mj.tasks` does); effort ``R = r / T`` as Sim 5.
+* Targets are the mean positions themselves (``target_iterations = 0``, the
+  literal reading).  The tracking controller's own mean path then misses them
+  somewhat (finite weights against effort).  ``target_iterations = k`` applies
+  ``k`` rounds of the adjustment of the notes' section 4 (time-matched: each
+  target moves by the vector from the tracking mean at that step to the desired
+  point), for a mean path closer to Sim 5's.
+* Monte Carlo with common random numbers: both controllers see the very same
+  noise draws (initial states, motor and sensory noise), in each engine, so
+  the standard error of the cost *difference* is that of the paired
+  differences, far below the standard errors of the two costs.  The exact
+  expected costs of both controllers under Sim 5's cost (moment propagation,
+  :func:`evaluate`) are reported beside them as ``expected_cost``.
+* Metrics (per engine): ``total_cost_*`` (mean ``J``), ``task_error_*`` (mean of
+  the ``x'Qx`` part), ``effort_*`` (mean of ``sum_t u_t'R u_t``, the effort term
+  of ``J``; ``effort_sum_u2_*`` is ``sum_t |u_t|^2``), ``feedback_effort_*``
+  (``sum_t tr(R Cov u_t)``: the effort of corrections, what is left after the
+  mean control; ``feedback_effort_share_first_third_*``: the share of it in
+  ``u_1 .. u_{T/3}``, the first 300 ms), ``effort_before_release_*`` /
+  ``effort_after_release_*`` (``u_t`` with ``t < r`` and ``t >= r``);
+  ``ball_landing_std_m_*`` and the other throw metrics as Sim 5 (MuJoCo: the
+  ball flies in MuJoCo); positional variance
+  ``tr Cov(p_t)`` of the hand per step, its mean over the movement before the
+  release (``positional_variance_before_release_m2_*``: variance the task does
+  not ask to remove) and at the release.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ofc_mj import tasks
+from ofc_mj.controller import solve
+from ofc_mj.plotting import ENGINE_LABEL, engine_note, new_figure
+from ofc_mj.problem import Problem
+from ofc_mj.sims import sim5_throwing as sim5
+from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
+from ofc_mj.sims.common import Timer, finite_or_raise, plant_states, run_engines
+
+__all__ = [
+    "CONTROLLERS",
+    "DESCRIPTION",
+    "NAME",
+    "Config",
+    "Evaluation",
+    "build_tracking",
+    "check_same_layout",
+    "evaluate",
+    "plot",
+    "run",
+    "tracking_steps",
+    "tracking_targets",
+]
+
+NAME = "sim6"
+DESCRIPTION = "tracking Sim 5's mean throw (10 points) vs the task-optimal controller, Sim 5 cost"
+
+CONTROLLERS = ("optimal", "tracking")
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Sim 6 configuration.
+
+    Args:
+      n_trials: Monte Carlo trials per controller and engine, common random
+        numbers (the notes give none: 1,000).
+      n_points: tracking targets, equally spaced in time.
+      task: Sim 5's task (:class:`ofc_mj.sims.sim5_throwing.ThrowTask`).
+      target_iterations: rounds of the section-4 target adjustment (0: literal).
+      n_plot: paths kept per controller and engine for the figures.
+    """
+
+    n_trials: int = 1000
+    n_points: int = 10
+    task: sim5.ThrowTask = sim5.ThrowTask()
+    target_iterations: int = 0
+    n_plot: int = 20
+
+    def __post_init__(self):
+        for name, low in (("n_trials", 2), ("n_points", 1), ("target_iterations", 0),
+                          ("n_plot", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        if not isinstance(self.task, sim5.ThrowTask):
+            raise ValueError(f"task must be a sim5.ThrowTask, got {type(self.task).__name__}")
+        if self.n_points > self.task.T:
+            raise ValueError(
+                f"n_points must be at most T = {self.task.T} (one per step), got {self.n_points}"
+            )
+
+    @classmethod
+    def quick(cls) -> Config:
+        """A size for smoke runs (seconds)."""
+        return cls(n_trials=200, n_plot=10)
+
+
+# --------------------------------------------------------------------------- the tracking task
+def tracking_steps(T: int, n_points: int) -> np.ndarray:
+    """Steps ``round(k T / n_points)``, ``k = 1..n_points`` (1-based), distinct."""
+    steps = np.rint(np.arange(1, n_points + 1) * T / n_points).astype(int)
+    if np.unique(steps).size != n_points or steps[0] < 1:
+        raise ValueError(f"n_points = {n_points} does not give distinct steps in 1..{T}")
+    return steps
+
+
+def build_tracking(task: sim5.ThrowTask, steps, targets) -> tasks.TaskProblem:
+    """The tracking problem: hand at ``targets`` (S, 2) at ``steps`` (S,), no stop, Sim 5 layout."""
+    plant, _ = sim5.load_plant()
+    return sim5.build(task, tasks.track(tasks.point, plant, steps, targets), stop=False)
+
+
+def check_same_layout(a: tasks.TaskProblem, b: tasks.TaskProblem) -> None:
+    """Raise unless two task problems differ only in ``Q`` (so one's ``Q`` scores the other)."""
+    if a.state_names != b.state_names:
+        raise ValueError("the two task problems have different state layouts")
+    pa, pb = a.problem, b.problem
+    for name in ("A", "B", "H", "R", "C", "C0", "D", "D0", "E0", "x1", "S1"):
+        if not np.array_equal(getattr(pa, name), getattr(pb, name)):
+            raise ValueError(f"the two task problems differ in {name}, not only in Q")
+
+
+def _mean_positions(tp, x_mean: np.ndarray, steps) -> np.ndarray:
+    return np.asarray(x_mean)[np.asarray(steps) - 1][:, tp.plant.position_index]
+
+
+def tracking_targets(task: sim5.ThrowTask, tp5, sol5, steps, *, iterations: int = 0):
+    """``(desired, targets)``, (S, 2) each: Sim 5's mean hand positions at ``steps``
+    (``sol5.x_mean``) and the tracking targets, the desired points after
+    ``iterations`` rounds of ``target += desired - tracking mean at the step``
+    (the notes' section 4 adjustment, time-matched)."""
+    desired = _mean_positions(tp5, sol5.x_mean, steps)
+    targets = desired.copy()
+    for _ in range(iterations):
+        sol = solve(build_tracking(task, steps, targets).problem)
+        targets = targets + desired - _mean_positions(tp5, sol.x_mean, steps)
+    return desired, targets
+
+
+# --------------------------------------------------------------------------- exact evaluation
+@dataclasses.dataclass(frozen=True, eq=False)
+class Evaluation:
+    """Exact expected cost of a controller ``(L, K)`` on a problem (linear model).
+
+    Attributes:
+      cost: ``E[sum_t x_t'Q_t x_t + sum_t u_t'R_t u_t]``.
+      task_error: the ``x'Qx`` part; effort: the ``u'Ru`` part.
+      x_mean: (T, n) mean state; x_cov: (T, n, n) state covariance.
+    """
+
+    cost: float
+    task_error: float
+    effort: float
+    x_mean: np.ndarray
+    x_cov: np.ndarray
+
+
+def evaluate(problem: Problem, controller) -> Evaluation:
+    r"""Expected cost of any gains ``L``, ``K`` on ``problem``, by moment propagation.
+
+    With ``w = [x; xhat]`` and the closed loop of :mod:`ofc_mj.simulate`,
+    ``w' = F w + noise``, ``F = [[A, -B L], [K H, A - B L - K H]]``, the second
+    moment ``M = E[w w']`` obeys
+
+    .. math::  M' = F M F' + \sum_i G_i M G_i' + \sum_j J_j M J_j'
+                   + \mathrm{blkdiag}(C_0 C_0',\ K D_0 D_0' K' + E_0 E_0'),
+
+    ``G_i = [[0, -B C_i L], [0, 0]]`` (control-space motor noise),
+    ``J_j = [[0, 0], [K D_j, 0]]`` (state-dependent sensory noise), from
+    ``E[x_1 x_1'] = x1 x1' + S1`` and ``xhat_1 = x1``.  The cost is
+    ``sum_t tr(Q_t M^{xx}_t) + sum_t tr(L_t' R_t L_t M^{hh}_t)``.  For the
+    solver's own gains it equals ``Solution.cost`` (tested).
+    """
+    if not isinstance(problem, Problem):
+        raise ValueError(f"problem must be an ofc_mj.Problem, got {type(problem).__name__}")
+    T, n, m, p = problem.T, problem.n, problem.m, problem.p
+    L = np.asarray(controller.L, dtype=float)
+    K = np.asarray(controller.K, dtype=float)
+    if L.shape != (T - 1, m, n) or K.shape != (T - 1, n, p):
+        raise ValueError(
+            f"controller must have L of shape {(T - 1, m, n)} and K of shape {(T - 1, n, p)}, "
+            f"got {L.shape} and {K.shape}"
+        )
+    A, B, H, Q, R = problem.A, problem.B, problem.H, problem.Q, problem.R
+    C, D = problem.C, problem.D
+    CC = problem.C0 @ problem.C0.T
+    EE = problem.E0 @ problem.E0.T
+    DD0 = problem.D0 @ problem.D0.T
+    x1 = problem.x1
+    mu = np.concatenate([x1, x1])
+    M = np.outer(mu, mu)
+    M[:n, :n] += problem.S1
+    x_mean = np.empty((T, n))
+    x_cov = np.empty((T, n, n))
+    task_error = effort = 0.0
+    for t in range(T):
+        Mxx, Mhh = M[:n, :n], M[n:, n:]
+        x_mean[t] = mu[:n]
+        x_cov[t] = Mxx - np.outer(mu[:n], mu[:n])
+        task_error += float(np.sum(Q[t] * Mxx))
+        if t == T - 1:
+            break
+        effort += float(np.sum((L[t].T @ R[t] @ L[t]) * Mhh))
+        BL, KH = B[t] @ L[t], K[t] @ H[t]
+        F = np.block([[A[t], -BL], [KH, A[t] - BL - KH]])
+        Mn = F @ M @ F.T
+        for i in range(C.shape[0]):
+            G = B[t] @ C[i] @ L[t]
+            Mn[:n, :n] += G @ Mhh @ G.T
+        for j in range(D.shape[0]):
+            KD = K[t] @ D[j]
+            Mn[n:, n:] += KD @ Mxx @ KD.T
+        Mn[:n, :n] += CC
+        Mn[n:, n:] += K[t] @ DD0 @ K[t].T + EE
+        M = 0.5 * (Mn + Mn.T)
+        mu = F @ mu
+        if not np.all(np.isfinite(M)):
+            raise FloatingPointError(f"evaluate: second moments overflowed at step t={t + 2}")
+    return Evaluation(
+        cost=task_error + effort, task_error=task_error, effort=effort, x_mean=x_mean,
+        x_cov=x_cov,
+    )
+
+
+# --------------------------------------------------------------------------- metrics
+def _split_cost(problem: Problem, traj) -> tuple[np.ndarray, np.ndarray]:
+    """Per trial (task error, effort) of the cost of ``problem``, (N,) each."""
+    x, u = traj.x, traj.u
+    err = np.zeros(x.shape[0])
+    for t in np.nonzero(np.any(problem.Q != 0, axis=(1, 2)))[0]:
+        err += np.einsum("ni,ij,nj->n", x[:, t], problem.Q[t], x[:, t])
+    eff = np.einsum("nti,tij,ntj->n", u, problem.R, u)
+    return err, eff
+
+
+def controller_data(tp5, task, traj, engine: str, *, perm, n_plot: int):
+    """(metrics, data) of one controller's trajectories on Sim 5's problem."""
+    prob = tp5.problem
+    m, d = sim5.throw_data(tp5, task, traj, engine, perm=perm, n_plot=n_plot)
+    err, eff = _split_cost(prob, traj)
+    r = task.release_step
+    third = task.T // 3  # u_1 .. u_{T/3}: the first 300 ms
+    u = np.asarray(traj.u)
+    per_step = np.einsum("nti,tij,ntj->nt", u, prob.R, u)  # u_t'R u_t, (N, T-1)
+    du = u - u.mean(axis=0)
+    feedback = np.einsum("nti,tij,ntj->t", du, prob.R, du) / (u.shape[0] - 1)
+    pos = plant_states(tp5, traj)[..., tp5.plant.position_index]
+    var = pos.var(axis=0, ddof=1).sum(axis=-1)  # tr Cov(p_t), (T,)
+    m.update(
+        total_cost=float(traj.cost.mean()),
+        total_cost_sem=float(traj.cost.std(ddof=1) / math.sqrt(traj.cost.size)),
+        task_error=float(err.mean()),
+        effort=float(eff.mean()),
+        effort_sum_u2=float(np.sum(u**2, axis=(1, 2)).mean()),
+        feedback_effort=float(feedback.sum()),
+        effort_before_release=float(per_step[:, : r - 1].sum(axis=1).mean()),
+        effort_after_release=float(per_step[:, r - 1 :].sum(axis=1).mean()),
+        positional_variance_before_release_m2=float(var[: r - 1].mean()),
+        positional_variance_at_release_m2=float(var[r - 1]),
+        positional_variance_mean_m2=float(var.mean()),
+        feedback_effort_share_first_third=float(feedback[:third].sum() / feedback.sum())
+        if feedback.sum() > 0 else 0.0,
+    )
+    finite_or_raise("sim6 costs", [m["total_cost"], m["effort"], m["task_error"]])
+    d.update(var_profile=var, effort_profile=per_step.mean(axis=0), feedback_profile=feedback)
+    d.pop("landing_shuffled")
+    return m, d
+
+
+# --------------------------------------------------------------------------- run
+def run(config: Config, *, seed, engine: str = "both") -> SimResult:
+    """Build and solve both controllers, run them with common random numbers, score by Sim 5."""
+    from threadpoolctl import threadpool_limits
+
+    if not isinstance(config, Config):
+        raise ValueError(f"config must be a sim6.Config, got {type(config).__name__}")
+    engines = check_engine(engine)
+    task = config.task
+    with Timer() as timer, threadpool_limits(1, user_api="blas"):
+        tp5 = sim5.build(task)
+        sol5 = solve(tp5.problem)
+        steps = tracking_steps(task.T, config.n_points)
+        desired, targets = tracking_targets(
+            task, tp5, sol5, steps, iterations=config.target_iterations
+        )
+        tp6 = build_tracking(task, steps, targets)
+        check_same_layout(tp5, tp6)
+        sol6 = solve(tp6.problem)
+        exact = {"optimal": evaluate(tp5.problem, sol5), "tracking": evaluate(tp5.problem, sol6)}
+        sols = {"optimal": sol5, "tracking": sol6}
+        # the same seed and the same problem dimensions: the same noise draws (CRN)
+        trajs = {
+            c: run_engines(tp5, sols[c], n_trials=config.n_trials, seed=seed, engine=engine)
+            for c in CONTROLLERS
+        }
+        perm = sim5.permutation(seed, config.n_trials)
+        metrics, data = {}, {}
+        for e in engines:
+            me = {}
+            for c in CONTROLLERS:
+                mc, dc = controller_data(tp5, task, trajs[c][e], e, perm=perm,
+                                         n_plot=config.n_plot)
+                me.update({f"{k}_{c}": v for k, v in mc.items()})
+                data.update({f"{e}_{c}_{k}": v for k, v in dc.items()})
+            diff = trajs["tracking"][e].cost - trajs["optimal"][e].cost
+            me["total_cost_difference"] = float(diff.mean())
+            me["total_cost_difference_sem"] = float(diff.std(ddof=1) / math.sqrt(diff.size))
+            dev = data[f"{e}_tracking_mean_path"] - data[f"{e}_optimal_mean_path"]
+            me["mean_path_max_deviation_m"] = float(np.linalg.norm(dev, axis=1).max())
+            metrics[e] = me
+    pos = tp5.plant.position_index
+    data.update(
+        time_ms=1000.0 * task.setting.dt * np.arange(1, task.T + 1),
+        target_steps=steps,
+        desired=desired,
+        targets=targets,
+        release_step=np.array(task.release_step),
+        start=np.array(task.start),
+        release_target=np.array(task.release_target),
+        ball_target=np.array(task.ball_target),
+        **{f"exact_{c}_var_profile": np.trace(ev.x_cov[:, pos][:, :, pos], axis1=1, axis2=2)
+           for c, ev in exact.items()},
+    )
+    values = {}
+    for e in engines:
+        me = metrics[e]
+        sem = me["total_cost_difference_sem"]
+        values[e] = {
+            "total_cost_optimal": me["total_cost_optimal"],
+            "total_cost_tracking": me["total_cost_tracking"],
+            "difference": me["total_cost_difference"],
+            "difference_sem_paired": sem,
+            "difference_in_sem": me["total_cost_difference"] / sem if sem > 0 else math.inf,
+        }
+    values["exact_expected_cost"] = {c: ev.cost for c, ev in exact.items()}
+    holds = all(metrics[e]["total_cost_optimal"] < metrics[e]["total_cost_tracking"]
+                for e in engines)
+    claims = [
+        Claim(
+            id="optimal_lower_task_cost",
+            text="Under Sim 5's full cost (task error + effort) the task-optimal controller "
+            "costs less than the controller that tracks its own average trajectory "
+            "(Monte Carlo, common random numbers).",
+            holds=bool(holds),
+            values=values,
+        )
+    ]
+    e0 = engines[0]
+    m0 = metrics[e0]
+    var_o = m0["positional_variance_before_release_m2_optimal"]
+    var_t = m0["positional_variance_before_release_m2_tracking"]
+    notes = (
+        f"Readings: targets = Sim 5's exact mean hand positions at steps {steps.tolist()} "
+        f"(P = {config.n_points}, w = 1/{config.n_points + 2}), no stopping term, "
+        f"{config.target_iterations} target-adjustment rounds; both controllers scored by "
+        f"Sim 5's Q and R on the same noise draws ({config.n_trials} trials). {e0}: Sim 5 cost "
+        f"optimal {m0['total_cost_optimal']:.5f} vs tracking {m0['total_cost_tracking']:.5f} "
+        f"(difference {m0['total_cost_difference']:.5f} +- {m0['total_cost_difference_sem']:.5f}"
+        f" paired SE; exact {exact['optimal'].cost:.5f} vs {exact['tracking'].cost:.5f}); "
+        f"landing std {100 * m0['ball_landing_std_m_optimal']:.2f} vs "
+        f"{100 * m0['ball_landing_std_m_tracking']:.2f} cm, landing bias "
+        f"{100 * m0['ball_landing_bias_m_optimal']:.2f} vs "
+        f"{100 * m0['ball_landing_bias_m_tracking']:.2f} cm; effort (sum u'Ru) "
+        f"{m0['effort_optimal']:.5f} vs {m0['effort_tracking']:.5f}, of it feedback "
+        f"{m0['feedback_effort_optimal']:.5f} vs {m0['feedback_effort_tracking']:.5f} "
+        f"({100 * m0['feedback_effort_share_first_third_optimal']:.0f}% vs "
+        f"{100 * m0['feedback_effort_share_first_third_tracking']:.0f}% in the first third); "
+        f"mean positional variance before release {1e4 * var_o:.2f} vs {1e4 * var_t:.2f} cm^2."
+    )
+    return SimResult(
+        sim=NAME,
+        seed=int(seed),
+        quick=False,
+        config=config_dict(config),
+        expected_cost={
+            "optimal": float(sol5.cost),
+            "tracking": float(exact["tracking"].cost),
+            "tracking_own_task": float(sol6.cost),
+        },
+        metrics=metrics,
+        claims=claims,
+        data=data,
+        runtime_s=timer.seconds,
+        notes=notes,
+    )
+
+
+# --------------------------------------------------------------------------- plot
+def _footer(fig, text: str) -> None:
+    """:func:`ofc_mj.plotting.engine_note`, with room kept for it below the axes."""
+    engine = fig.get_layout_engine()
+    if engine is not None and hasattr(engine, "set"):
+        engine.set(rect=(0, 0.035, 1, 0.965))
+    engine_note(fig, text)
+
+
+_STYLE = {"optimal": dict(color="C0"), "tracking": dict(color="C1")}
+_LINE = {"linear": "-", "mujoco": "--"}
+
+
+def _engines(result) -> list[str]:
+    return [e for e in ("linear", "mujoco") if e in result.metrics]
+
+
+def _engine_text(engines) -> str:
+    return " and ".join(ENGINE_LABEL[e] for e in engines)
+
+
+def _mark_times(ax, d):
+    t = d["time_ms"]
+    for k, s in enumerate(np.asarray(d["target_steps"])):
+        ax.axvline(t[s - 1], color="0.8", lw=0.6, zorder=0,
+                   label="tracking target times" if k == 0 else None)
+    ax.axvline(t[int(d["release_step"]) - 1], color="k", lw=0.8, ls=":", label="release")
+
+
+def plot(result) -> dict:
+    """Figures: ``paths`` (both controllers), ``variance`` and ``effort`` profiles."""
+    d = result.data
+    engines = _engines(result)
+    figs = {}
+
+    pts = np.concatenate(
+        [np.concatenate([d[f"{e}_{c}_hand_paths"].reshape(-1, 2), d[f"{e}_{c}_landing"]])
+         for e in engines for c in CONTROLLERS]
+        + [d["ball_target"][None], d["release_target"][None]]
+    )
+    lo, hi = pts.min(axis=0) - 0.05, pts.max(axis=0) + 0.05
+    fig, axes = new_figure(2, len(engines), figsize=(5.5 * len(engines), 4.2), squeeze=False)
+    for col, e in enumerate(engines):
+        for row, c in enumerate(CONTROLLERS):
+            ax = axes[row, col]
+            col_ = _STYLE[c]["color"]
+            paths, ball = d[f"{e}_{c}_hand_paths"], d[f"{e}_{c}_ball_paths"]
+            for i in range(paths.shape[0]):
+                ax.plot(*paths[i].T, color=col_, lw=0.5, alpha=0.4,
+                        label="hand paths" if i == 0 else None)
+                ax.plot(*ball[i].T, color="0.5", lw=0.4, ls="--", alpha=0.4,
+                        label="ball flights" if i == 0 else None)
+            ax.plot(*d[f"{e}_{c}_mean_path"].T, color=col_, lw=2, label="mean hand path")
+            ax.plot(*d[f"{e}_{c}_landing"].T, ".", color=col_, ms=2, label="landing points")
+            ax.plot(*d["desired"].T, "o", mfc="none", mec="k", ms=5,
+                    label="Sim 5 mean at the target times")
+            if c == "tracking" and not np.array_equal(d["targets"], d["desired"]):
+                ax.plot(*d["targets"].T, "x", color="k", ms=5, label="adjusted targets")
+            ax.plot(*d["release_target"], marker="s", ms=8, mfc="none", mec="C2", ls="none",
+                    label="release region")
+            ax.plot(*d["ball_target"], marker="*", ms=12, color="k", ls="none",
+                    label="ball target")
+            m = result.metrics[e]
+            ax.set_title(
+                f"{ENGINE_LABEL[e]}, {c} controller: Sim 5 cost {m[f'total_cost_{c}']:.4f}, "
+                f"landing std {100 * m[f'ball_landing_std_m_{c}']:.1f} cm", fontsize=9
+            )
+            ax.set_xlim(lo[0], hi[0])
+            ax.set_ylim(lo[1], hi[1])
+            ax.set_aspect("equal", adjustable="box")
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+            if row == 0 and col == 0:
+                ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(0.45, 1.0), ncol=2)
+    _footer(fig, " (left), ".join(ENGINE_LABEL[e] for e in engines)
+                + (" (right)" if len(engines) > 1 else ""))
+    figs["paths"] = fig
+
+    t = d["time_ms"]
+    fig, ax = new_figure(figsize=(7, 4))
+    for c in CONTROLLERS:
+        for e in engines:
+            ax.plot(t, 1e4 * d[f"{e}_{c}_var_profile"], ls=_LINE[e], **_STYLE[c],
+                    label=f"{c}, {ENGINE_LABEL[e]} (Monte Carlo)")
+        ax.plot(t, 1e4 * d[f"exact_{c}_var_profile"], color="k", lw=0.6,
+                label="exact (linear model)" if c == "optimal" else None)
+    _mark_times(ax, d)
+    ax.set_xlabel("time (ms)")
+    ax.set_ylabel("hand positional variance tr Cov(p) (cm$^2$)")
+    ax.set_title("positional variance along the movement")
+    ax.legend(fontsize=7)
+    _footer(fig, _engine_text(engines))
+    figs["variance"] = fig
+
+    fig, axes = new_figure(2, 1, figsize=(7, 6), sharex=True, squeeze=False)
+    for c in CONTROLLERS:
+        for e in engines:
+            axes[0, 0].plot(t[:-1], d[f"{e}_{c}_effort_profile"], ls=_LINE[e], **_STYLE[c],
+                            label=f"{c}, {ENGINE_LABEL[e]}")
+            axes[1, 0].plot(t[:-1], d[f"{e}_{c}_feedback_profile"], ls=_LINE[e], **_STYLE[c],
+                            label=f"{c}, {ENGINE_LABEL[e]}")
+    for ax, what in zip(axes[:, 0], ("mean effort E[u'Ru] per step",
+                                     "feedback effort tr(R Cov u) per step"), strict=True):
+        _mark_times(ax, d)
+        ax.set_ylabel(f"{what} (cost units)", fontsize=8)
+        ax.legend(fontsize=7)
+    axes[1, 0].set_xlabel("time of u_t (ms)")
+    axes[0, 0].set_title("where the effort is spent")
+    _footer(fig, _engine_text(engines))
+    figs["effort"] = fig
+    return figs

@@ -33,7 +33,14 @@ def new_figure(*args, **kwargs):
 
 
 def engine_note(fig, engine: str, extra: str = "") -> None:
-    """Write which engine a figure shows in its bottom-right corner."""
+    """Write which engine a figure shows in its bottom-right corner.
+
+    Under a constrained layout, room is kept below the axes so that the note
+    never overlaps an axis label.
+    """
+    layout = fig.get_layout_engine()
+    if layout is not None and hasattr(layout, "set"):
+        layout.set(rect=(0, 0.035, 1, 0.965))
     label = ENGINE_LABEL.get(engine, engine)
     fig.text(0.995, 0.005, f"engine: {label}{(' | ' + extra) if extra else ''}",
              ha="right", va="bottom", fontsize=7, color="0.4")

@@ -17,6 +17,10 @@ REGISTRY: dict[str, str] = {
     "sim4": "ofc_mj.sims.sim4_small_target",
     "sim5": "ofc_mj.sims.sim5_throwing",
     "sim6": "ofc_mj.sims.sim6_tracking_throw",
+    "sim7": "ofc_mj.sims.sim7_arm_synergy",
+    "sim8": "ofc_mj.sims.sim8_arm_tracking",
+    "sim9": "ofc_mj.sims.sim9_arm_sinusoid",
+    "sim10": "ofc_mj.sims.sim10_arm_posture",
 }
 
 

@@ -16,6 +16,7 @@ import time
 from collections.abc import Iterable
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ofc_mj.sims.base import check_engine
 from ofc_mj.simulate import Trajectories, draw_noise, simulate
@@ -85,11 +86,13 @@ def run_engines(
     engines = check_engine(engine)
     noise = draw_noise(task_problem.problem, n_trials, rng=np.random.default_rng(seed))
     out: dict[str, Trajectories] = {}
-    for e in engines:
-        if e == "linear":
-            out[e] = simulate(task_problem.problem, solution, noise=noise)
-        else:
-            out[e] = physics.run(task_problem, solution, noise=noise)
+    # (N, n) x (n, n) products: BLAS threads only add contention (measured 4x slower).
+    with threadpool_limits(limits=1, user_api="blas"):
+        for e in engines:
+            if e == "linear":
+                out[e] = simulate(task_problem.problem, solution, noise=noise)
+            else:
+                out[e] = physics.run(task_problem, solution, noise=noise)
     return out
 
 

@@ -1,0 +1,587 @@
+r"""Sim 7: the telescopic arm's 4-target task; end-effector variance versus joint variance.
+
+Notes, section 3, Sim 7 and Figure 1.  ``M`` 1 kg point masses slide on a
+vertical pole under gravity; the joint "angles" are the actuator lengths
+:math:`X_1, \dots, X_M` and the end-effector is at :math:`e = X_1 + \dots + X_M`
+(``Plant.endpoint @ x``).  Starting at rest at the actuators' rest lengths,
+:math:`P = 0.3 M` m, the end-effector has to pass through targets at 250, 500,
+750 and 1000 ms, with no stopping requirement.  For each ``M`` the task-optimal
+controller is computed and run; the simulation compares the end-effector
+variance :math:`\operatorname{Var}(e_t)` with the sum of the joint variances
+:math:`\sum_i \operatorname{Var}(X_{i,t})` at the target times.  Since
+
+.. math::  \operatorname{Var}(e) = \sum_i \operatorname{Var}(X_i)
+           + 2 \sum_{i<j} \operatorname{Cov}(X_i, X_j),
+
+the end-effector variance is below the joint-variance sum exactly when the
+joints covary negatively (a synergy); for ``M = 1`` the two are equal.
+
+Model (common settings of Sims 7-10, ``common.ARM``): first-order filters
+(40 ms), no extra sensory delay, ``sigma_u = 0.5`` multiplicative noise on each
+actuator's whole control signal (holding force included, independent per
+actuator), ``sigma_s = 0.5`` on the fed-back length, velocity and force of every
+actuator (the arm's default sensors), ``r = 0.00002``, ``dt = 10`` ms.  Gravity
+enters through the constant-1 state of ``tasks.build(encoding="constant")``.
+
+Readings taken:
+
+* Targets (ERRATA 12): printed ``(P+0.3; P+0.3; P-0.3; P)`` m; the literal
+  reading, with the repeated target ``P + 0.3`` at 250 and 500 ms, is the
+  default ``Config.target_offsets_m = (0.3, 0.3, -0.3, 0.0)`` (offsets from
+  ``P``); another list is a parameter.
+* Time (ERRATA 5): step = msec / 10, so the targets are at steps 25, 50, 75,
+  100 and the horizon is ``T = 100`` states (``x_1`` the initial state, 99
+  controls).  Figures put step ``k`` at ``10 k`` ms.
+* Task-error scale (ERRATA 9): ``Q_t = D_t' D_t / (P + 2)`` with ``P = 4``
+  positional constraints (the four targets) and no stopping terms, so every
+  target has weight ``1/6``; ``R = r / T I`` with ``T = 100``.
+* Variances are Monte Carlo sample variances (``ddof = 1``) over trials of the
+  plant state (``common.plant_states``), in each engine, with common random
+  numbers between the engines.  For the linear engine the exact values (the
+  moments of :func:`policy_moments`) are reported beside them (keys ending in
+  ``_exact``).
+* The paper gives no trial count: the default is 1,000 trials per ``M``.
+
+Metrics, per engine and per ``M`` (``metrics[engine]["M=3"]``):
+``endpoint_var_at_targets_m2`` (mean over the target times of
+:math:`\operatorname{Var}(e_t)`), ``joint_var_sum_m2`` (mean over the same times
+of :math:`\sum_i \operatorname{Var}(X_{i,t})`), their ratio
+``endpoint_var_over_joint_var_sum``, the per-target values, the mean
+end-effector position at the targets, and ``joint_cov_at_targets_m2``: the
+(M, M) joint covariance matrix at each target time (a list of 4 matrices).
+Each ``M`` is one piece through :mod:`ofc_mj.executors`, with its own seed
+``piece_seed(seed, "M", M)``.
+
+:func:`policy_moments` is the exact mean, covariance and expected cost of any
+fixed linear controller ``(L, K)`` on a problem (it need not be optimal for that
+problem's ``Q``); Sim 8 uses it to evaluate tracking controllers under this
+task's cost.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ofc_mj.controller import solve
+from ofc_mj.executors import Piece, piece_seed, run_pieces
+from ofc_mj.problem import Problem
+from ofc_mj.sims import common
+from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
+
+__all__ = [
+    "DESCRIPTION",
+    "NAME",
+    "Config",
+    "PolicyMoments",
+    "build_task",
+    "plot",
+    "policy_moments",
+    "run",
+]
+
+NAME = "sim7"
+DESCRIPTION = (
+    "Telescopic arm (M = 1..6), 4 targets: end-effector variance below the sum of the joint "
+    "variances (synergy)"
+)
+#: Largest arm size of the plant.
+MAX_M = 10
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Sim 7 parameters (paper defaults; see the module docstring for the readings).
+
+    Attributes:
+      Ms: the arm sizes (number of point masses), one piece each.
+      target_offsets_m: the targets relative to the initial end-effector height
+        ``P = 0.3 M`` (ERRATA 12: the literal ``(+0.3, +0.3, -0.3, 0)``).
+      target_ms: the target times (msec).
+      horizon_ms: the task length (msec); ``T = horizon_ms / 10`` states.
+      n_trials: Monte Carlo trials per ``M`` (the paper gives none).
+      sigma_u, sigma_s, r: noise and effort weight (``common.ARM``).
+      corr_Ms: the arm sizes whose joint correlation matrices are drawn.
+    """
+
+    Ms: tuple[int, ...] = (1, 2, 3, 4, 5, 6)
+    target_offsets_m: tuple[float, ...] = (0.3, 0.3, -0.3, 0.0)
+    target_ms: tuple[float, ...] = (250.0, 500.0, 750.0, 1000.0)
+    horizon_ms: float = 1000.0
+    n_trials: int = 1000
+    sigma_u: float = common.ARM.sigma_u
+    sigma_s: float = common.ARM.sigma_s
+    r: float = common.ARM.r
+    corr_Ms: tuple[int, ...] = (2, 6)
+
+    @classmethod
+    def quick(cls) -> Config:
+        """Small size for tests and ``--quick`` (about 5 s for both engines)."""
+        return cls(n_trials=200)
+
+
+# --------------------------------------------------------------------------- task
+def check_task_config(config, Ms: Sequence[int]) -> tuple[int, list[int]]:
+    """Validate the task fields shared with Sim 8; return (T, target steps)."""
+    from ofc_mj import tasks
+
+    for M in Ms:
+        if isinstance(M, bool) or not isinstance(M, (int, np.integer)) or not 1 <= M <= MAX_M:
+            raise ValueError(f"config.Ms / M must be integers in 1..{MAX_M}, got {M!r}")
+    offsets = tuple(config.target_offsets_m)
+    times = tuple(config.target_ms)
+    if len(offsets) == 0 or len(offsets) != len(times):
+        raise ValueError(
+            "config.target_offsets_m and config.target_ms must be non-empty and of equal length, "
+            f"got {len(offsets)} and {len(times)}"
+        )
+    for name, value in (("target_offsets_m", offsets), ("target_ms", times)):
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+            raise ValueError(f"config.{name} must be finite numbers, got {value}")
+    T = tasks.step_at(config.horizon_ms)
+    steps = [tasks.step_at(ms) for ms in times]
+    if max(steps) > T:
+        raise ValueError(
+            f"config.target_ms must lie within horizon_ms = {config.horizon_ms}, got {times}"
+        )
+    if T < 2:
+        raise ValueError(f"config.horizon_ms must give T >= 2 steps, got T = {T}")
+    for name in ("sigma_u", "sigma_s"):
+        v = getattr(config, name)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"config.{name} must be a finite number >= 0, got {v!r}")
+    if not (isinstance(config.r, (int, float)) and math.isfinite(config.r) and config.r > 0):
+        raise ValueError(f"config.r must be a finite number > 0, got {config.r!r}")
+    n = config.n_trials
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise ValueError(f"config.n_trials must be an integer >= 2, got {n!r}")
+    return T, steps
+
+
+def build_task(config, M: int):
+    """The Sim 7 :class:`ofc_mj.tasks.TaskProblem` for an arm of ``M`` masses.
+
+    ``config`` needs the fields ``target_offsets_m``, ``target_ms``,
+    ``horizon_ms``, ``sigma_u``, ``sigma_s``, ``r`` (Sim 7's or Sim 8's Config).
+    Targets are ``P + offset`` with ``P = endpoint @ x0`` (= 0.3 M m); no
+    stopping; ``1/(P+2)`` with P = the number of targets.
+    """
+    from ofc_mj import tasks
+
+    T, steps = check_task_config(config, [M])
+    plant, model = common.load_linear_plant("telescopic_arm", M=int(M))
+    P0 = float(np.asarray(plant.endpoint) @ np.asarray(plant.x0))
+    cons = [
+        tasks.endpoint(plant, s, P0 + float(off))
+        for s, off in zip(steps, config.target_offsets_m, strict=True)
+    ]
+    task = tasks.Task(T, cons, r=config.r, stop=None)
+    noise = tasks.NoiseModel(config.sigma_u, config.sigma_s, motor="independent")
+    return tasks.build(model, plant, task, noise)
+
+
+# --------------------------------------------------------------------------- exact moments
+@dataclasses.dataclass(frozen=True, eq=False)
+class PolicyMoments:
+    """Exact moments of a fixed linear controller on a problem (:func:`policy_moments`).
+
+    Attributes:
+      x_mean: (T, n) mean state.
+      x_cov: (T, n, n) state covariance.
+      task_cost: ``E sum_t x_t' Q_t x_t``.
+      effort_cost: ``E sum_t u_t' R_t u_t``.
+      cost: their sum, the expected total cost.
+    """
+
+    x_mean: np.ndarray
+    x_cov: np.ndarray
+    task_cost: float
+    effort_cost: float
+    cost: float
+
+
+def policy_moments(problem: Problem, L, K) -> PolicyMoments:
+    r"""Exact mean, covariance and expected cost of the controller ``(L, K)`` on ``problem``.
+
+    The joint state :math:`z = [x; \hat x]` of the model of :mod:`ofc_mj.problem`
+    evolves as :math:`z' = F z + \text{noise}` with
+
+    .. math:: F_t = \begin{bmatrix} A & -B L \\ K H & A - B L - K H \end{bmatrix},
+
+    and the noise terms add, given :math:`Z = E[z z']`: ``B C_i L Z_hh (B C_i L)'``
+    to the ``x`` block (control-dependent), ``K D_i Z_xx (K D_i)'`` to the
+    ``xhat`` block (state-dependent sensory), ``C0 C0'`` to ``x``,
+    ``K D0 D0' K' + E0 E0'`` to ``xhat``.  The mean is propagated by ``F`` and the
+    covariance by ``F V F'`` plus those terms, from ``x_1 ~ N(x1, S1)``,
+    ``xhat_1 = x1``.  The cost is ``sum_t tr(Q_t Z_xx,t) + sum_t tr(L_t' R_t L_t
+    Z_hh,t)``.  ``(L, K)`` need not be optimal for ``problem.Q``: this is how a
+    controller designed for one task is evaluated, exactly, under another.
+
+    Args:
+      problem: the model (its ``Q`` and ``R`` define the cost).
+      L: (T-1, m, n) control gains, ``u = -L xhat``.
+      K: (T-1, n, p) filter gains.
+
+    Raises:
+      ValueError: gains of the wrong shape or non-finite.
+      FloatingPointError: the moments overflowed (names the step).
+    """
+    if not isinstance(problem, Problem):
+        raise ValueError(f"problem must be an ofc_mj.Problem, got {type(problem).__name__}")
+    T, n, m, p = problem.T, problem.n, problem.m, problem.p
+    L = np.asarray(L, dtype=float)
+    K = np.asarray(K, dtype=float)
+    for name, G, want in (("L", L, (T - 1, m, n)), ("K", K, (T - 1, n, p))):
+        if G.shape != want:
+            raise ValueError(f"{name} must have shape {want} for {problem!r}, got {G.shape}")
+        if not np.all(np.isfinite(G)):
+            raise ValueError(f"{name} must be finite")
+    A, B, H, Q, R = problem.A, problem.B, problem.H, problem.Q, problem.R
+    CC = problem.C0 @ problem.C0.T
+    EE = problem.E0 @ problem.E0.T
+    DD0 = problem.D0 @ problem.D0.T
+    xs, hs = slice(0, n), slice(n, 2 * n)
+    mean = np.concatenate([problem.x1, problem.x1])
+    V = np.zeros((2 * n, 2 * n))
+    V[xs, xs] = problem.S1
+    x_mean = np.empty((T, n))
+    x_cov = np.empty((T, n, n))
+    task = effort = 0.0
+    for t in range(T):
+        mx, mh = mean[xs], mean[hs]
+        Zxx = V[xs, xs] + np.outer(mx, mx)
+        x_mean[t], x_cov[t] = mx, V[xs, xs]
+        task += float(np.sum(Q[t] * Zxx))
+        if t == T - 1:
+            break
+        Zhh = V[hs, hs] + np.outer(mh, mh)
+        LRL = L[t].T @ R[t] @ L[t]
+        effort += float(np.sum(LRL * Zhh))
+        BL = B[t] @ L[t]
+        KH = K[t] @ H[t]
+        F = np.block([[A[t], -BL], [KH, A[t] - BL - KH]])
+        Vn = F @ V @ F.T
+        for Ci in problem.C:
+            G = B[t] @ Ci @ L[t]
+            Vn[xs, xs] += G @ Zhh @ G.T
+        for Di in problem.D:
+            G = K[t] @ Di
+            Vn[hs, hs] += G @ Zxx @ G.T
+        Vn[xs, xs] += CC
+        Vn[hs, hs] += K[t] @ DD0 @ K[t].T + EE
+        V = 0.5 * (Vn + Vn.T)
+        mean = F @ mean
+        if not (np.all(np.isfinite(V)) and np.all(np.isfinite(mean))):
+            raise FloatingPointError(
+                f"policy_moments: the moments overflowed at step t={t + 2} (the closed loop "
+                "diverges)"
+            )
+    return PolicyMoments(
+        x_mean=x_mean, x_cov=x_cov, task_cost=task, effort_cost=effort, cost=task + effort
+    )
+
+
+# --------------------------------------------------------------------------- statistics
+def arm_statistics(task_problem, x: np.ndarray, steps: Sequence[int]) -> dict:
+    """End-effector and joint statistics of plant states ``x`` (N, T, nx) of the arm.
+
+    Returns a dict of arrays: ``endpoint_mean`` (T,), ``endpoint_var`` (T,),
+    ``joint_var_sum`` (T,) and, at the (1-based) ``steps``, ``joint_cov``
+    (S, M, M), ``endpoint_var_targets`` (S,), ``joint_var_sum_targets`` (S,),
+    ``endpoint_mean_targets`` (S,).  Sample statistics with ``ddof = 1``.
+    """
+    plant = task_problem.plant
+    pos = np.asarray(plant.position_index, dtype=int)
+    row = np.asarray(plant.endpoint, dtype=float)
+    N = x.shape[0]
+    e = x @ row  # (N, T)
+    X = x[..., pos]  # (N, T, M)
+    dX = X - X.mean(axis=0)
+    idx = np.asarray(steps, dtype=int) - 1
+    cov = np.einsum("nsi,nsj->sij", dX[:, idx], dX[:, idx]) / (N - 1)
+    out = {
+        "endpoint_mean": e.mean(axis=0),
+        "endpoint_var": e.var(axis=0, ddof=1),
+        "joint_var_sum": X.var(axis=0, ddof=1).sum(axis=-1),
+        "joint_cov": cov,
+    }
+    out["endpoint_var_targets"] = out["endpoint_var"][idx]
+    out["joint_var_sum_targets"] = out["joint_var_sum"][idx]
+    out["endpoint_mean_targets"] = out["endpoint_mean"][idx]
+    return out
+
+
+def _exact_statistics(task_problem, moments: PolicyMoments, steps: Sequence[int]) -> dict:
+    plant = task_problem.plant
+    nx = task_problem.nx
+    pos = np.asarray(plant.position_index, dtype=int)
+    row = np.asarray(plant.endpoint, dtype=float)
+    idx = np.asarray(steps, dtype=int) - 1
+    S = moments.x_cov[:, :nx, :nx]
+    ev = np.einsum("i,tij,j->t", row, S, row)[idx]
+    jv = np.trace(S[:, pos][:, :, pos], axis1=1, axis2=2)[idx]
+    return {"endpoint_var_targets": ev, "joint_var_sum_targets": jv}
+
+
+def _metrics(stats: dict, targets: np.ndarray) -> dict:
+    ev = float(stats["endpoint_var_targets"].mean())
+    jv = float(stats["joint_var_sum_targets"].mean())
+    out = {
+        "endpoint_var_at_targets_m2": ev,
+        "joint_var_sum_m2": jv,
+        "endpoint_var_over_joint_var_sum": ev / jv,
+        "endpoint_var_per_target_m2": stats["endpoint_var_targets"],
+        "joint_var_sum_per_target_m2": stats["joint_var_sum_targets"],
+        "endpoint_mean_at_targets_m": stats["endpoint_mean_targets"],
+        "target_m": targets,
+        "joint_cov_at_targets_m2": stats["joint_cov"],
+    }
+    common.finite_or_raise("sim7 variances", [ev, jv])
+    return out
+
+
+# --------------------------------------------------------------------------- pieces
+def _piece_M(config: Config, M: int, seed: int, engine: str) -> dict:
+    """One arm size: solve, run the engines, statistics (module-level: picklable)."""
+    from ofc_mj.controller import SolverError
+
+    T, steps = check_task_config(config, [M])
+    tp = build_task(config, M)
+    sol = solve(tp.problem)
+    if not sol.converged:
+        raise SolverError(f"sim7 M={M}: the solver did not converge in {sol.iterations} iterations")
+    trajs = common.run_engines(tp, sol, n_trials=config.n_trials, seed=seed, engine=engine)
+    P0 = float(np.asarray(tp.plant.endpoint) @ np.asarray(tp.plant.x0))
+    targets = P0 + np.asarray(config.target_offsets_m, dtype=float)
+    metrics, data = {}, {}
+    for e, traj in trajs.items():
+        stats = arm_statistics(tp, common.plant_states(tp, traj), steps)
+        metrics[e] = _metrics(stats, targets)
+        for key in ("endpoint_mean", "endpoint_var", "joint_var_sum", "joint_cov"):
+            data[f"{e}_M{M}_{key}"] = stats[key]
+    if "linear" in metrics:
+        ex = _exact_statistics(tp, policy_moments(tp.problem, sol.L, sol.K), steps)
+        ev, jv = float(ex["endpoint_var_targets"].mean()), float(ex["joint_var_sum_targets"].mean())
+        metrics["linear"].update(
+            endpoint_var_at_targets_m2_exact=ev,
+            joint_var_sum_m2_exact=jv,
+            endpoint_var_over_joint_var_sum_exact=ev / jv,
+        )
+    return {"cost": float(sol.cost), "iterations": int(sol.iterations), "P": P0,
+            "metrics": metrics, "data": data}
+
+
+# --------------------------------------------------------------------------- run
+def _claims(Ms: Sequence[int], metrics: dict) -> list[Claim]:
+    claims = []
+    for M in Ms:
+        if M < 2:
+            continue
+        key = f"M={M}"
+        values, holds = {}, True
+        for e, by_M in metrics.items():
+            mm = by_M[key]
+            cov = np.asarray(mm["joint_cov_at_targets_m2"])
+            off = float(np.mean(cov.sum(axis=(1, 2)) - np.trace(cov, axis1=1, axis2=2)))
+            values[e] = {
+                "endpoint_var_at_targets_m2": mm["endpoint_var_at_targets_m2"],
+                "joint_var_sum_m2": mm["joint_var_sum_m2"],
+                "endpoint_var_over_joint_var_sum": mm["endpoint_var_over_joint_var_sum"],
+                "offdiag_cov_sum_m2": off,
+            }
+            holds = holds and mm["endpoint_var_at_targets_m2"] < mm["joint_var_sum_m2"]
+        claims.append(
+            Claim(
+                id=f"synergy_M{M}",
+                text=(
+                    f"M={M}: at the targets the end-effector variance is below the sum of the "
+                    "joint variances (the joints covary negatively: a synergy)"
+                ),
+                holds=bool(holds),
+                values=values,
+            )
+        )
+    return claims
+
+
+def _notes(Ms: Sequence[int], metrics: dict, config: Config) -> str:
+    lines = [
+        "Readings: targets P + (" + ", ".join(f"{o:+g}" for o in config.target_offsets_m)
+        + f") m at {', '.join(f'{t:g}' for t in config.target_ms)} ms (ERRATA 12, literal), "
+        f"P = 0.3 M; T = {check_task_config(config, Ms)[0]} steps (step = ms/10); no stopping; "
+        "Q = D'D/(P+2) with P = "
+        f"{len(config.target_ms)} targets; R = r/T; variances are sample variances over "
+        f"{config.n_trials} trials at the target times, averaged over the targets.",
+        "The paper shows this only as a figure of the main text (not available here); no "
+        "numbers to compare.",
+    ]
+    for e, by_M in metrics.items():
+        ev = [by_M[f"M={M}"]["endpoint_var_at_targets_m2"] for M in Ms]
+        jv = [by_M[f"M={M}"]["joint_var_sum_m2"] for M in Ms]
+        rows = ", ".join(
+            f"M={M}: {a:.3g}/{b:.3g} ({a / b:.3f})" for M, a, b in zip(Ms, ev, jv, strict=True)
+        )
+        lines.append(f"{e}: endpoint var / joint var sum (m^2) [ratio]: {rows}.")
+        multi = [(M, a, b) for M, a, b in zip(Ms, ev, jv, strict=True) if M >= 2]
+        if len(multi) >= 2:
+            (M0, a0, b0), (M1, a1, b1) = multi[0], multi[-1]
+            lines.append(
+                f"{e}: from M={M0} to M={M1} the joint variance sum changes by a factor "
+                f"{b1 / b0:.2f} and the end-effector variance by {a1 / a0:.2f}; the ratio goes "
+                f"from {a0 / b0:.3f} to {a1 / b1:.3f}."
+            )
+    return "\n".join(lines)
+
+
+def run(config: Config, *, seed: int, engine: str = "both", executor=None) -> SimResult:
+    """Run Sim 7 (one piece per ``M``; see the module docstring).
+
+    Args:
+      config: the :class:`Config`.
+      seed: the run's seed; each ``M`` uses ``piece_seed(seed, "M", M)``.
+      engine: ``"linear"``, ``"mujoco"`` or ``"both"``.
+      executor: a ``concurrent.futures`` executor for the pieces (None: here).
+    """
+    if not isinstance(config, Config):
+        raise ValueError(f"config must be a sim7.Config, got {type(config).__name__}")
+    engines = check_engine(engine)
+    check_task_config(config, tuple(config.Ms))
+    Ms = [int(M) for M in config.Ms]
+    if not Ms or len(set(Ms)) != len(Ms):
+        raise ValueError(f"config.Ms must be non-empty without repeats, got {config.Ms}")
+    with common.Timer() as timer:
+        pieces = [
+            Piece(f"M={M}", _piece_M, (config, M, piece_seed(seed, "M", M), engine)) for M in Ms
+        ]
+        out = run_pieces(pieces, executor=executor)
+        metrics = {e: {f"M={M}": out[f"M={M}"]["metrics"][e] for M in Ms} for e in engines}
+        T, steps = check_task_config(config, Ms)
+        data = {
+            "Ms": np.array(Ms),
+            "time_ms": 10.0 * np.arange(1, T + 1),
+            "target_ms": np.asarray(config.target_ms, dtype=float),
+            "target_offsets_m": np.asarray(config.target_offsets_m, dtype=float),
+            "P_m": np.array([out[f"M={M}"]["P"] for M in Ms]),
+        }
+        for M in Ms:
+            data.update(out[f"M={M}"]["data"])
+        claims = _claims(Ms, metrics)
+        notes = _notes(Ms, metrics, config)
+    return SimResult(
+        sim=NAME,
+        seed=int(seed),
+        quick=False,
+        config=config_dict(config),
+        expected_cost={f"M={M}": out[f"M={M}"]["cost"] for M in Ms},
+        metrics=metrics,
+        claims=claims,
+        data=data,
+        runtime_s=timer.seconds,
+        notes=notes,
+    )
+
+
+# --------------------------------------------------------------------------- plot
+def _engines_in(data) -> list[str]:
+    return [e for e in ("linear", "mujoco") if any(k.startswith(f"{e}_M") for k in data)]
+
+
+def plot(result: SimResult) -> dict:
+    """Figures: end-effector mean +- sd per M, variances vs M, joint correlations."""
+    import matplotlib
+
+    from ofc_mj import plotting
+
+    data = result.data
+    Ms = [int(M) for M in np.asarray(data["Ms"])]
+    engines = _engines_in(data)
+    t = np.asarray(data["time_ms"])
+    tgt_t = np.asarray(data["target_ms"])
+    tgt_off = np.asarray(data["target_offsets_m"])
+    P = dict(zip(Ms, np.asarray(data["P_m"]), strict=True))
+    figs = {}
+
+    # 1. end-effector mean +- sd over time, relative to P, and its sd
+    fig, axes = plotting.new_figure(2, len(engines), figsize=(5.0 * len(engines), 6.0),
+                                    sharex=True, squeeze=False)
+    cmap = matplotlib.colormaps["viridis"]
+    colors = {M: cmap(i / max(1, len(Ms) - 1)) for i, M in enumerate(Ms)}
+    for j, e in enumerate(engines):
+        top, bot = axes[0, j], axes[1, j]
+        for M in Ms:
+            mean = np.asarray(data[f"{e}_M{M}_endpoint_mean"]) - P[M]
+            sd = np.sqrt(np.asarray(data[f"{e}_M{M}_endpoint_var"]))
+            top.plot(t, mean, color=colors[M], label=f"M={M}")
+            top.fill_between(t, mean - sd, mean + sd, color=colors[M], alpha=0.3, lw=0)
+            bot.plot(t, 1e3 * sd, color=colors[M], label=f"M={M}")
+        top.plot(tgt_t, tgt_off, "kx", ms=8, mew=2, label="targets")
+        top.set_title(f"{plotting.ENGINE_LABEL[e]}: end-effector mean ± sd")
+        top.set_ylabel("end-effector − P (m)")
+        bot.set_ylabel("end-effector sd (mm)")
+        bot.set_xlabel("time (ms)")
+        for tt in tgt_t:
+            bot.axvline(tt, color="0.6", lw=0.8, ls=":")
+        top.legend(ncol=2)
+    both = " & ".join(plotting.ENGINE_LABEL[e] for e in engines)
+    plotting.engine_note(fig, both, "P = 0.3 M; shaded ±1 sd")
+    figs["endpoint_mean_sd"] = fig
+
+    # 2. variances and their ratio vs M
+    fig, (a1, a2) = plotting.new_figure(1, 2, figsize=(9.0, 3.8))
+    marker = {"linear": "o-", "mujoco": "s--"}
+    for e in engines:
+        ev = [result.metrics[e][f"M={M}"]["endpoint_var_at_targets_m2"] for M in Ms]
+        jv = [result.metrics[e][f"M={M}"]["joint_var_sum_m2"] for M in Ms]
+        lab = plotting.ENGINE_LABEL[e]
+        a1.plot(Ms, ev, marker[e], color="C0", mfc="none", label=f"end-effector var ({lab})")
+        a1.plot(Ms, jv, marker[e], color="C1", mfc="none", label=f"sum of joint vars ({lab})")
+        a2.plot(Ms, np.divide(ev, jv), marker[e], color="C2", mfc="none", label=lab)
+    a1.set_yscale("log")
+    a1.set_xlabel("M (number of point masses)")
+    a1.set_ylabel("variance at targets (m²)")
+    a1.set_title("variance at the targets (mean over targets)")
+    a1.legend()
+    a2.axhline(1.0, color="0.5", lw=0.8, ls=":")
+    a2.set_yscale("log")
+    a2.set_xlabel("M (number of point masses)")
+    a2.set_ylabel("end-effector var / sum of joint vars")
+    a2.set_title("variance ratio (< 1: synergy)")
+    a2.legend()
+    plotting.engine_note(fig, both)
+    figs["variance_vs_M"] = fig
+
+    # 3. joint correlation matrices at the targets for a few M
+    want = [int(M) for M in result.config.get("corr_Ms", ())]
+    show = [M for M in want if M in Ms and M >= 2] or [M for M in Ms if M >= 2][:2]
+    if show:
+        for e in engines:
+            nT = tgt_t.size
+            fig, axes = plotting.new_figure(len(show), nT, figsize=(2.4 * nT + 0.8,
+                                            2.4 * len(show)), squeeze=False)
+            im = None
+            for i, M in enumerate(show):
+                covs = np.asarray(data[f"{e}_M{M}_joint_cov"])
+                for k in range(nT):
+                    c = covs[k]
+                    sd = np.sqrt(np.diag(c))
+                    corr = c / np.outer(sd, sd)
+                    ax = axes[i, k]
+                    im = ax.imshow(corr, vmin=-1, vmax=1, cmap="RdBu_r")
+                    ax.grid(False)
+                    ticks = np.arange(M)
+                    ax.set_xticks(ticks, [f"X{q + 1}" for q in ticks], fontsize=7)
+                    ax.set_yticks(ticks, [f"X{q + 1}" for q in ticks], fontsize=7)
+                    if M <= 4:
+                        for a in range(M):
+                            for b in range(M):
+                                ax.text(b, a, f"{corr[a, b]:.2f}", ha="center", va="center",
+                                        fontsize=7,
+                                        color="white" if abs(corr[a, b]) > 0.5 else "black")
+                    ax.set_title(f"M={M}, {tgt_t[k]:g} ms", fontsize=8)
+            fig.colorbar(im, ax=axes, shrink=0.8, label="joint correlation")
+            plotting.engine_note(fig, e)
+            figs[f"joint_correlation_{e}"] = fig
+    return figs

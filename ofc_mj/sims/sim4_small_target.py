@@ -1,0 +1,244 @@
+r"""Sim 4: via points with one smaller target.
+
+Notes, section 3 (Sim 4): the via-point task of Sim 3 (section 2; the Sims 1-6
+setting :data:`ofc_mj.sims.common.POINT_MASS`, second-order filters, 4 steps of
+extra delay) with "the spatial error at the smaller target scaled by a factor
+of 2" (its diameter was half that of the others), and the predefined passage
+times 550, 950 and 1400 ms.  The task is built by
+:func:`ofc_mj.sims.via_points.build` (shared with Sim 3).
+
+Readings:
+
+* ERRATA 10: the scaling multiplies the small target's error rows by 2
+  (``Constraint.scale = 2``, its ``Q`` by 4); ``P`` (and so ``w = 1/(P+2)``)
+  is unchanged.
+* Layout (ERRATA 13: Fig 3B of the main text is not available): start
+  (0, 0), intermediate targets (0.10, 0.06), (0.18, 0.0), (0.26, 0.07) m and
+  end point (0.34, 0.02) m, a zig-zag of about 42 cm (``Config.targets``).
+  The start is the exact initial state, at rest; ``P = 4`` (three
+  intermediate targets and the end point).
+* Which target is small: the second intermediate one (at 950 ms) by default
+  (``Config.small_target``, 0-based among the intermediate targets).
+* Movement end (the notes do not give it): 1900 ms, i.e. 500 ms after the
+  last intermediate target, about the first interval (550 ms) that also
+  includes a start from rest; ``T = 190`` (ERRATA 5: ``x_t`` at ``10 t`` ms,
+  a time ``ms`` is step ``ms / 10``), stopping at ``T``.
+* Variance at a target: the trace of the 2x2 positional covariance over
+  trials at its passage step (as in Sim 3).
+
+The comparison run is otherwise identical with all targets of normal size; both
+controllers run with the same noise draws (common random numbers) in every
+engine, so ``variance_ratio_small_target`` (small-run variance at the small
+target over normal-run variance there) compares like with like.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ofc_mj import solve, tasks
+from ofc_mj.sims import common
+from ofc_mj.sims import via_points as vp
+from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
+
+NAME = "sim4"
+DESCRIPTION = "Via points with one target half the size: less variance at the small target (Sim 4)"
+
+#: Reading of the Fig 3B layout (ERRATA 13): start, 3 intermediate targets, end (m).
+DEFAULT_TARGETS = ((0.0, 0.0), (0.10, 0.06), (0.18, 0.0), (0.26, 0.07), (0.34, 0.02))
+RUNS = ("small", "normal")
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Sim 4 parameters (notes defaults; readings in the module docstring).
+
+    Attributes:
+      n_trials: Monte Carlo trials per run and engine (the notes give none).
+      targets: start, intermediate targets and end point, (K, 2) in m.
+      passage_ms: passage times of the intermediate targets (notes: 550, 950, 1400 ms).
+      duration_ms: movement end, the end point's step (reading: 1900 ms).
+      small_target: which intermediate target is small (0-based).
+      small_scale: factor on the small target's error rows (ERRATA 10: 2).
+      target_diameter_m: drawn diameter of a normal target (figure only; the small
+        one is drawn ``1 / small_scale`` as large).
+    """
+
+    n_trials: int = 1000
+    targets: tuple[tuple[float, float], ...] = DEFAULT_TARGETS
+    passage_ms: tuple[int, ...] = (550, 950, 1400)
+    duration_ms: int = 1900
+    small_target: int = 1
+    small_scale: float = 2.0
+    target_diameter_m: float = 0.02
+
+    @classmethod
+    def quick(cls) -> Config:
+        """Small size: fewer trials."""
+        return cls(n_trials=200)
+
+
+def _validate(config: Config) -> None:
+    if not isinstance(config, Config):
+        raise ValueError(f"config must be a sim4 Config, got {type(config).__name__}")
+    if isinstance(config.n_trials, bool) or not isinstance(config.n_trials, int):
+        raise ValueError(f"config.n_trials must be an integer, got {config.n_trials!r}")
+    if config.n_trials < 2:
+        raise ValueError(f"config.n_trials must be >= 2 (a variance), got {config.n_trials}")
+    g = np.asarray(config.targets, dtype=float)
+    if g.ndim != 2 or g.shape[1] != 2 or g.shape[0] < 3:
+        raise ValueError(
+            f"config.targets must have shape (K, 2) with K >= 3 (start, via points, end), "
+            f"got {g.shape}"
+        )
+    k = g.shape[0] - 2
+    if len(config.passage_ms) != k:
+        raise ValueError(
+            f"config.passage_ms must have {k} entries (one per intermediate target), "
+            f"got {len(config.passage_ms)}"
+        )
+    steps = [tasks.step_at(ms) for ms in config.passage_ms] + [tasks.step_at(config.duration_ms)]
+    if steps[0] <= 1 or any(b <= a for a, b in zip(steps[:-1], steps[1:], strict=True)):
+        raise ValueError(
+            f"config.passage_ms must increase and lie between the start and "
+            f"config.duration_ms = {config.duration_ms}, got {list(config.passage_ms)}"
+        )
+    if not 0 <= config.small_target < k:
+        raise ValueError(
+            f"config.small_target must be an intermediate target in 0..{k - 1}, "
+            f"got {config.small_target}"
+        )
+    if not config.small_scale > 0:
+        raise ValueError(f"config.small_scale must be > 0, got {config.small_scale}")
+
+
+def run(config: Config, *, seed, engine: str = "both") -> SimResult:
+    """Run Sim 4 (module docstring); pure, no I/O."""
+    engines = check_engine(engine)
+    _validate(config)
+    with common.Timer() as timer:
+        T = tasks.step_at(config.duration_ms)
+        g = np.asarray(config.targets, dtype=float)
+        start, goals = g[0], g[1:]
+        via = np.array([tasks.step_at(ms) for ms in config.passage_ms])
+        steps = np.r_[via, T]
+        scales = {"small": np.ones(len(steps)), "normal": np.ones(len(steps))}
+        scales["small"][config.small_target] = config.small_scale
+        designs = {}
+        for run_name in RUNS:
+            tp = vp.build(goals, steps, horizon=T, start=start, scales=scales[run_name])
+            designs[run_name] = (tp, solve(tp.problem))
+
+        data: dict[str, np.ndarray] = {
+            "targets": goals,
+            "start": start,
+            "steps": steps,
+            "scales_small": scales["small"],
+            "target_diameter_m": np.array(config.target_diameter_m),
+        }
+        var_at: dict[str, dict[str, np.ndarray]] = {e: {} for e in engines}
+        for run_name in RUNS:
+            tp, sol = designs[run_name]
+            trajs = common.run_engines(tp, sol, n_trials=config.n_trials, seed=seed,
+                                       engine=engine)
+            for e, traj in trajs.items():
+                pos = common.plant_states(tp, traj)[..., np.asarray(tp.plant.position_index)]
+                variance = vp.positional_variance(pos)
+                common.finite_or_raise(f"{e}/{run_name}/variance", variance)
+                var_at[e][run_name] = variance[via - 1]
+                data[f"{e}__{run_name}__variance"] = variance
+                data[f"{e}__{run_name}__mean_path"] = pos.mean(axis=0)
+            del trajs
+
+        metrics: dict[str, dict] = {}
+        j = config.small_target
+        for e in engines:
+            vs, vn = var_at[e]["small"], var_at[e]["normal"]
+            metrics[e] = {
+                "variance_at_targets_m2": vs.tolist(),
+                "variance_at_targets_normal_run_m2": vn.tolist(),
+                "variance_ratio_small_target": float(vs[j] / vn[j]),
+                "variance_ratio_per_target": (vs / vn).tolist(),
+                "passage_times_ms": list(config.passage_ms),
+                "small_target": j,
+            }
+
+    ratios = {e: metrics[e]["variance_ratio_small_target"] for e in engines}
+    claims = [
+        Claim(
+            id="small_target_less_variance",
+            text="Positional variance at the smaller target is lower than at the same target "
+            "of normal size (ratio < 1).",
+            holds=bool(all(r < 1 for r in ratios.values())),
+            values={e: {"variance_ratio_small_target": r} for e, r in ratios.items()},
+        )
+    ]
+    e0 = engines[0]
+    notes = (
+        f"Readings: T = {T} (end at {config.duration_ms} ms, stop there), layout "
+        f"{g.tolist()} m (ERRATA 13), passage times {list(config.passage_ms)} ms (notes), "
+        f"small target = intermediate target {j} (at {config.passage_ms[j]} ms), error rows x "
+        f"{config.small_scale:g} (ERRATA 10), P = {len(steps)}. Variance ratio at the small "
+        f"target ({e0}): {ratios[e0]:.3f}; per target "
+        f"{np.round(metrics[e0]['variance_ratio_per_target'], 3).tolist()}."
+    )
+    return SimResult(
+        sim=NAME,
+        seed=seed,
+        quick=False,
+        config=config_dict(config),
+        expected_cost={r: float(designs[r][1].cost) for r in RUNS},
+        metrics=metrics,
+        claims=claims,
+        data=data,
+        runtime_s=timer.seconds,
+        notes=notes,
+    )
+
+
+def plot(result: SimResult) -> dict:
+    """Paths with the targets drawn to size, and the variance of both runs over time."""
+    from matplotlib.patches import Circle
+
+    from ofc_mj import plotting
+
+    d = result.data
+    engines = [e for e in ("linear", "mujoco") if f"{e}__small__variance" in d]
+    goals, start, steps = d["targets"], d["start"], d["steps"]
+    scales = d["scales_small"]
+    diam = float(d["target_diameter_m"])
+    small = int(np.argmax(scales))
+    with plotting.style():
+        fig, axes = plotting.new_figure(len(engines), 2, figsize=(11, 3.8 * len(engines)),
+                                        squeeze=False)
+        for (ax_p, ax_v), e in zip(axes, engines, strict=True):
+            for run_name, st in (("small", dict(color="tab:red", ls="-")),
+                                 ("normal", dict(color="k", ls="--"))):
+                path = d[f"{e}__{run_name}__mean_path"]
+                label = ("small target" if run_name == "small" else "all normal size")
+                ax_p.plot(path[:, 0] * 100, path[:, 1] * 100, label=label, **st)
+                var = d[f"{e}__{run_name}__variance"]
+                ax_v.plot(10 * np.arange(1, var.size + 1), var * 1e4, label=label, **st)
+            pts = np.vstack([start, goals])
+            sizes = np.r_[1.0, scales]
+            for (x, y), s in zip(pts, sizes, strict=True):
+                ax_p.add_patch(Circle((x * 100, y * 100), diam * 50 / s, fill=False,
+                                      color="tab:red" if s != 1 else "0.3", lw=1.2))
+            ax_p.set_aspect("equal", adjustable="datalim")
+            ax_p.set_xlabel("x (cm)")
+            ax_p.set_ylabel("y (cm)")
+            ax_p.set_title(f"mean paths ({plotting.ENGINE_LABEL[e]}); circles: target size")
+            ax_p.legend(fontsize=7)
+            for k, t in enumerate(steps[:-1]):
+                ax_v.axvline(10 * t, color="tab:red" if k == small else "0.7", lw=0.8,
+                             zorder=0)
+            ratio = result.metrics[e]["variance_ratio_small_target"]
+            ax_v.set_title(f"positional variance (ratio at small target {ratio:.2f})")
+            ax_v.set_xlabel("time (ms)")
+            ax_v.set_ylabel("positional variance (cm$^2$)")
+            ax_v.set_ylim(bottom=0)
+            ax_v.legend(fontsize=7)
+        plotting.engine_note(fig, " + ".join(engines), "vertical lines: passage times")
+    return {"small_target": fig}

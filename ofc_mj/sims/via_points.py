@@ -1,0 +1,346 @@
+r"""Via-point tasks on the 2D point mass, shared by Sims 3 and 4 (notes, sections 2, 3, 5).
+
+Task (notes, section 2, with the ERRATA readings of :mod:`ofc_mj.tasks`).  The
+point mass starts at rest at ``start`` and must pass through the targets
+``g_j`` at the steps ``t_j`` (the last one is the end point, at ``T``), then
+stop at ``T``::
+
+    cost = E[ sum_j w s_j^2 |p(t_j) - g_j|^2 + w (w_v^2 |v(T)|^2 + w_f^2 |f(T)|^2)
+              + sum_t u_t' (r / T) u_t ],        w = 1 / (P + 2),
+
+with ``P`` the number of positional targets (the start is the initial state,
+not a constraint, so Sim 3's 5 targets give ``P = 4``) and ``s_j`` the scale of
+target ``j`` (ERRATA 10: a target of half the size has ``s_j = 2``).
+:func:`via_point_task` makes the :class:`ofc_mj.tasks.Task` from
+:func:`ofc_mj.tasks.point` constraints and :func:`build` assembles the problem
+with :func:`ofc_mj.tasks.build` (no matrix is assembled here).
+
+Passage-time search (Sim 3: "we found numerically the intermediate-target
+passage times that minimized the total expected cost").
+:func:`search_passage_times` is a compass search on integer steps: from an
+initial ``t_1 < ... < t_k``, evaluate every feasible move of one passage time
+by ``+-h`` (feasible: ``lower < t_1 < ... < t_k < upper``), move to the best
+one while it lowers the cost, then go to the next (smaller) step size; finally
+(``polish``) do the same with all ``3^k - 1`` moves of the last size
+(``t_i -> t_i + h d_i``, ``d_i`` in {-1, 0, 1}).  With a last step size of 1 the
+result is a local minimum of the integer grid in that full neighbourhood.
+Every candidate is a full solve (the cost is :attr:`ofc_mj.Solution.cost`, the
+exact expected cost, no Monte Carlo); costs are cached by candidate.
+
+Variance along the path (notes, sections 4, 5; the main text is not available).
+Readings: the positional variance at step ``t`` is the trace of the 2x2
+covariance of the position over trials (``ddof = 1``), ``var_t = Var p_x + Var
+p_y``; it is placed along the path by the normalised arc length ``s_t`` of the
+trials' mean path (``s`` from 0 at the start to 1 at the end) and resampled on
+a uniform grid of ``s`` by linear interpolation.  The modulation index
+(section 5) is ``(max - min) / mean`` of that resampled profile over the middle
+60% of the path, ``0.2 <= s <= 0.8``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ofc_mj import tasks
+from ofc_mj.sims import common
+
+__all__ = [
+    "PLANT",
+    "SearchResult",
+    "arc_length",
+    "build",
+    "equal_arc_points",
+    "modulation_index",
+    "nearest_on_path",
+    "positional_variance",
+    "profile_along_path",
+    "search_passage_times",
+    "via_point_task",
+]
+
+#: The plant of Sims 3-4: the notes' 2D point mass with second-order filters.
+PLANT = "point_mass_2d"
+#: Middle part of the path (normalised arc length) for the modulation index (section 5).
+MIDDLE = (0.2, 0.8)
+
+
+def _targets(targets) -> np.ndarray:
+    g = np.asarray(targets, dtype=float)
+    if g.ndim != 2 or g.shape[1] != 2 or g.shape[0] == 0:
+        raise ValueError(f"targets must have shape (P, 2) with P >= 1, got {g.shape}")
+    if not np.all(np.isfinite(g)):
+        raise ValueError("targets must be finite")
+    return g
+
+
+def load_plant(setting: common.Setting = common.POINT_MASS):
+    """``(plant, affine_model)`` of the 2D point mass with the setting's filter order."""
+    return common.load_linear_plant(PLANT, filter_order=setting.filter_order)
+
+
+def via_point_task(
+    plant,
+    targets,
+    steps: Sequence[int],
+    *,
+    horizon: int,
+    setting: common.Setting = common.POINT_MASS,
+    scales: Sequence[float] | None = None,
+    stop: bool = True,
+) -> tasks.Task:
+    """The via-point :class:`ofc_mj.tasks.Task`: point targets (P, 2) at ``steps`` (P,).
+
+    ``scales`` (P,) multiplies each target's error rows (default 1); stopping
+    at ``horizon`` with the setting's ``w_v``, ``w_f`` (``stop=False``: none);
+    effort ``r / horizon``.  The targets are :func:`ofc_mj.tasks.track` of
+    :func:`ofc_mj.tasks.point` constraints.
+    """
+    g = _targets(targets)
+    steps = [int(s) for s in steps]
+    if len(steps) != g.shape[0]:
+        raise ValueError(
+            f"steps must have one entry per target: {g.shape[0]} targets, {len(steps)} steps"
+        )
+    scales = [1.0] * len(steps) if scales is None else [float(s) for s in scales]
+    if len(scales) != len(steps):
+        raise ValueError(
+            f"scales must have one entry per target: {len(steps)} targets, {len(scales)} scales"
+        )
+    cons = tasks.track(tasks.point, plant, steps, g)
+    cons = [
+        c if sc == 1.0 else dataclasses.replace(c, scale=sc)
+        for c, sc in zip(cons, scales, strict=True)
+    ]
+    halt = tasks.Stop(w_v=setting.w_v, w_f=setting.w_f) if stop else None
+    return tasks.Task(horizon, cons, r=setting.r, stop=halt)
+
+
+def build(
+    targets,
+    steps: Sequence[int],
+    *,
+    horizon: int,
+    start,
+    setting: common.Setting = common.POINT_MASS,
+    scales: Sequence[float] | None = None,
+    stop: bool = True,
+    encoding: str = "constant",
+) -> tasks.TaskProblem:
+    """The via-point :class:`ofc_mj.tasks.TaskProblem` on the 2D point mass.
+
+    Starts at rest at ``start`` (2,) (exact initial state); noise and the
+    extra sensory delay from ``setting`` (Sims 1-6: :data:`common.POINT_MASS`);
+    ``encoding`` as in :func:`ofc_mj.tasks.build` (both give the same problem).
+    """
+    start = np.asarray(start, dtype=float)
+    if start.shape != (2,) or not np.all(np.isfinite(start)):
+        raise ValueError(f"start must be a finite position of shape (2,), got {start.shape}")
+    plant, model = load_plant(setting)
+    task = via_point_task(
+        plant, targets, steps, horizon=horizon, setting=setting, scales=scales, stop=stop
+    )
+    x1 = np.asarray(plant.x0, dtype=float).copy()
+    x1[np.asarray(plant.position_index)] = start
+    return tasks.build(
+        model,
+        plant,
+        task,
+        tasks.NoiseModel(setting.sigma_u, setting.sigma_s),
+        delay=setting.delay,
+        x1=x1,
+        encoding=encoding,
+    )
+
+
+# --------------------------------------------------------------------------- passage-time search
+@dataclasses.dataclass(frozen=True)
+class SearchResult:
+    """Outcome of :func:`search_passage_times`.
+
+    Attributes:
+      steps: the best passage times found (steps, increasing).
+      cost: their cost.
+      initial: the starting passage times.
+      n_evaluations: number of distinct candidates evaluated (solves).
+      path: the accepted moves, (moves + 1, k) steps, starting with ``initial``.
+      path_cost: the cost of each accepted point, (moves + 1,).
+      evaluated: every candidate evaluated, (n_evaluations, k), in evaluation order.
+      evaluated_cost: their costs, (n_evaluations,).
+    """
+
+    steps: tuple[int, ...]
+    cost: float
+    initial: tuple[int, ...]
+    n_evaluations: int
+    path: np.ndarray
+    path_cost: np.ndarray
+    evaluated: np.ndarray
+    evaluated_cost: np.ndarray
+
+
+def search_passage_times(
+    cost: Callable[[tuple[int, ...]], float],
+    initial: Sequence[int],
+    *,
+    lower: int,
+    upper: int,
+    step_sizes: Sequence[int] = (8, 4, 2, 1),
+    polish: bool = True,
+) -> SearchResult:
+    """Compass search for the passage times minimising ``cost`` (module docstring).
+
+    Args:
+      cost: maps increasing integer steps ``(t_1, ..., t_k)`` to a cost (a full solve).
+      initial: the starting steps, ``lower < t_1 < ... < t_k < upper``.
+      lower, upper: exclusive bounds (e.g. the start step 1 and the end step T).
+      step_sizes: decreasing positive move sizes; each is used until no move improves.
+      polish: finish with moves of the last step size in the full neighbourhood
+        (every ``d`` in ``{-h, 0, h}^k`` but 0; it also moves passage times together,
+        which single-coordinate moves cannot do along a diagonal valley).
+
+    Returns:
+      :class:`SearchResult`.  Ties keep the current point (a move must lower the
+      cost strictly); among improving moves the lowest cost wins, the first in the
+      order (coordinate 1 -, coordinate 1 +, coordinate 2 -, ...; the polish in
+      ``itertools.product`` order) on ties.
+    """
+    t0 = tuple(int(t) for t in initial)
+    if len(t0) == 0:
+        raise ValueError("initial must have at least one passage time, got none")
+
+    def feasible(t: tuple[int, ...]) -> bool:
+        b = (int(lower),) + t + (int(upper),)
+        return all(x < y for x, y in zip(b[:-1], b[1:], strict=True))
+
+    if not feasible(t0):
+        raise ValueError(
+            f"initial must satisfy lower < t_1 < ... < t_k < upper, got lower={lower}, "
+            f"initial={list(t0)}, upper={upper}"
+        )
+    sizes = [int(h) for h in step_sizes]
+    if not sizes or any(h < 1 for h in sizes):
+        raise ValueError(f"step_sizes must be positive integers, got {list(step_sizes)}")
+
+    cache: dict[tuple[int, ...], float] = {}
+
+    def f(t: tuple[int, ...]) -> float:
+        if t not in cache:
+            value = float(cost(t))
+            if not np.isfinite(value):
+                raise FloatingPointError(f"cost of passage times {list(t)} is not finite: {value}")
+            cache[t] = value
+        return cache[t]
+
+    k = len(t0)
+    axes = [tuple(d if j == i else 0 for j in range(k)) for i in range(k) for d in (-1, 1)]
+    full = [d for d in itertools.product((-1, 0, 1), repeat=k) if any(d)]
+    rounds = [(h, axes) for h in sizes] + ([(sizes[-1], full)] if polish else [])
+    current, best = t0, f(t0)
+    path, path_cost = [current], [best]
+    for h, directions in rounds:
+        while True:
+            moves = [
+                t
+                for d in directions
+                if feasible(t := tuple(a + h * b for a, b in zip(current, d, strict=True)))
+            ]
+            if not moves:
+                break
+            costs = [f(t) for t in moves]
+            j = int(np.argmin(costs))
+            if costs[j] >= best:
+                break
+            current, best = moves[j], costs[j]
+            path.append(current)
+            path_cost.append(best)
+    return SearchResult(
+        steps=current,
+        cost=best,
+        initial=t0,
+        n_evaluations=len(cache),
+        path=np.array(path, dtype=int),
+        path_cost=np.array(path_cost),
+        evaluated=np.array(list(cache), dtype=int),
+        evaluated_cost=np.array(list(cache.values())),
+    )
+
+
+# --------------------------------------------------------------------------- path analysis
+def arc_length(path) -> np.ndarray:
+    """Cumulative arc length of a path (T, 2) -> (T,), starting at 0."""
+    path = np.asarray(path, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 2 or path.shape[0] < 2:
+        raise ValueError(f"path must have shape (T, 2) with T >= 2, got {path.shape}")
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def equal_arc_points(path, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points equally spaced in arc length along ``path`` (T, 2), ends included.
+
+    Returns ``(points (n, 2), steps (n,))``: the points (linear interpolation
+    along the path) and the 1-based steps at which the path passes nearest to
+    each point (the nearest sampled position).
+    """
+    path = np.asarray(path, dtype=float)
+    s = arc_length(path)
+    if n < 2:
+        raise ValueError(f"n must be >= 2 (the two ends included), got {n}")
+    want = np.linspace(0.0, s[-1], n)
+    # interpolate within the segment that contains each arc length
+    seg = np.clip(np.searchsorted(s, want, side="right") - 1, 0, len(s) - 2)
+    ds = s[seg + 1] - s[seg]
+    frac = np.where(ds > 0, (want - s[seg]) / np.where(ds > 0, ds, 1.0), 0.0)
+    points = path[seg] + frac[:, None] * (path[seg + 1] - path[seg])
+    dist = np.linalg.norm(path[None, :, :] - points[:, None, :], axis=2)
+    steps = np.argmin(dist, axis=1) + 1
+    return points, steps
+
+
+def nearest_on_path(path, points) -> np.ndarray:
+    """The nearest point of the polyline ``path`` (T, 2) to each of ``points`` (K, 2)."""
+    path = np.asarray(path, dtype=float)
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"points must have shape (K, 2), got {pts.shape}")
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    den = np.einsum("sj,sj->s", ab, ab)
+    rel = pts[:, None, :] - a[None]
+    lam = np.einsum("ksj,sj->ks", rel, ab) / np.where(den > 0, den, 1.0)
+    lam = np.clip(np.where(den > 0, lam, 0.0), 0.0, 1.0)
+    proj = a[None] + lam[..., None] * ab[None]
+    d = np.linalg.norm(proj - pts[:, None, :], axis=2)
+    k = np.argmin(d, axis=1)
+    return proj[np.arange(pts.shape[0]), k]
+
+
+def positional_variance(positions) -> np.ndarray:
+    """Trace of the positional covariance over trials: (N, T, 2) -> (T,), ddof = 1."""
+    pos = np.asarray(positions, dtype=float)
+    if pos.ndim != 3 or pos.shape[2] != 2 or pos.shape[0] < 2:
+        raise ValueError(f"positions must have shape (N, T, 2) with N >= 2, got {pos.shape}")
+    return pos.var(axis=0, ddof=1).sum(axis=1)
+
+
+def profile_along_path(variance, mean_path, grid) -> np.ndarray:
+    """The variance (T,) at the normalised arc lengths ``grid`` of ``mean_path`` (T, 2)."""
+    s = arc_length(mean_path)
+    s = s / s[-1]
+    # arc length is non-decreasing; np.interp needs increasing abscissae: keep first of ties
+    keep = np.concatenate([[True], np.diff(s) > 0])
+    return np.interp(np.asarray(grid, dtype=float), s[keep], np.asarray(variance)[keep])
+
+
+def modulation_index(profile, grid, window: tuple[float, float] = MIDDLE) -> float:
+    """``(max - min) / mean`` of ``profile`` over ``window[0] <= grid <= window[1]`` (section 5)."""
+    grid = np.asarray(grid, dtype=float)
+    v = np.asarray(profile, dtype=float)[(grid >= window[0]) & (grid <= window[1])]
+    if v.size < 2:
+        raise ValueError(f"grid has {v.size} points in the window {window}; need >= 2")
+    return float((v.max() - v.min()) / v.mean())
+

@@ -1,0 +1,253 @@
+"""Sim 3 (via points, 5 vs 21 targets) and its via-point helpers (ofc_mj.sims.via_points)."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+
+from ofc_mj import solve
+from ofc_mj.sims import base, common
+from ofc_mj.sims import sim3_via_points as sim3
+from ofc_mj.sims import via_points as vp
+
+SEED = 3
+
+
+@pytest.fixture(scope="module")
+def result():
+    return sim3.run(sim3.Config.quick(), seed=SEED, engine="both")
+
+
+# --------------------------------------------------------------------------- passage-time search
+def _tiny_cost():
+    """Expected cost of a 2-via-point task on a 16-step horizon (no delay), cached."""
+    setting = dataclasses.replace(common.POINT_MASS, delay=0)
+    goals = np.array([[0.03, 0.02], [0.06, 0.0], [0.08, 0.02]])
+    T = 16
+
+    def cost(steps):
+        tp = vp.build(goals, list(steps) + [T], horizon=T, start=[0.0, 0.0], setting=setting)
+        return solve(tp.problem, tol=1e-6).cost
+
+    return cost, T
+
+
+def test_search_finds_the_exhaustive_optimum_on_a_tiny_task():
+    cost, T = _tiny_cost()
+    grid = {t: cost(t) for t in itertools.combinations(range(2, T), 2)}
+    best = min(grid, key=grid.get)
+    found = vp.search_passage_times(cost, (5, 10), lower=1, upper=T, step_sizes=(4, 2, 1))
+    assert found.steps == best
+    assert found.cost == pytest.approx(grid[best], rel=1e-12)
+    assert found.n_evaluations < len(grid)  # a search, not the grid itself
+    assert np.all(np.diff(found.path_cost) < 0)
+
+
+def test_search_polish_escapes_a_diagonal_valley():
+    # f has its valley along a = b: from (4, 5) every single-coordinate move raises f
+    # ((5, 5) is infeasible, a < b), so the axis search stalls there; moving both
+    # together follows the valley to the best feasible points (9, 10) and (10, 11)
+    # (equal cost 10.1; ties keep the first reached).
+    def f(t):
+        a, b = t
+        return 10.0 * (a - b) ** 2 + 0.1 * (a + b - 20) ** 2
+
+    kw = dict(lower=0, upper=100, step_sizes=(1,))
+    axes = vp.search_passage_times(f, (4, 5), polish=False, **kw)
+    full = vp.search_passage_times(f, (4, 5), polish=True, **kw)
+    assert axes.steps == (4, 5)
+    assert full.steps == (9, 10)
+    assert full.cost == pytest.approx(10.1)
+
+
+def test_search_keeps_the_order_constraint():
+    seen = []
+
+    def f(t):
+        seen.append(t)
+        return -float(t[0])  # pushes t_1 up against t_2
+
+    res = vp.search_passage_times(f, (2, 8), lower=1, upper=10, step_sizes=(4, 2, 1))
+    assert all(1 < a < b < 10 for a, b in seen)
+    assert res.steps == (8, 9)
+
+
+def test_search_validates_its_arguments():
+    with pytest.raises(ValueError, match="lower < t_1"):
+        vp.search_passage_times(lambda t: 0.0, (5, 5), lower=1, upper=10)
+    with pytest.raises(ValueError, match="lower < t_1"):
+        vp.search_passage_times(lambda t: 0.0, (1, 5), lower=1, upper=10)
+    with pytest.raises(ValueError, match="step_sizes"):
+        vp.search_passage_times(lambda t: 0.0, (3, 5), lower=1, upper=10, step_sizes=(0,))
+    with pytest.raises(ValueError, match="at least one"):
+        vp.search_passage_times(lambda t: 0.0, (), lower=1, upper=10)
+    with pytest.raises(FloatingPointError, match="not finite"):
+        vp.search_passage_times(lambda t: float("nan"), (3, 5), lower=1, upper=10)
+
+
+# --------------------------------------------------------------------------- path helpers
+def test_path_helpers_on_a_known_path():
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
+    np.testing.assert_allclose(vp.arc_length(path), [0, 1, 1, 3])
+    pts, steps = vp.equal_arc_points(path, 4)
+    np.testing.assert_allclose(pts, [[0, 0], [1, 0], [1, 1], [1, 2]], atol=1e-12)
+    # (1, 1) is 1 from samples 2, 3 and 4: ties go to the first nearest step
+    np.testing.assert_array_equal(steps, [1, 2, 2, 4])
+    near = vp.nearest_on_path(path, [[0.5, -1.0], [2.0, 1.5], [-1.0, -1.0]])
+    np.testing.assert_allclose(near, [[0.5, 0.0], [1.0, 1.5], [0.0, 0.0]])
+    grid = np.linspace(0, 1, 7)
+    # s = (0, 1/3, 1/3, 1): the repeated arc length keeps its first sample (variance 3)
+    prof = vp.profile_along_path(np.array([0.0, 3.0, 5.0, 9.0]), path, grid)
+    np.testing.assert_allclose(prof, [0, 1.5, 3, 4.5, 6, 7.5, 9])
+
+
+def test_modulation_index_and_variance():
+    grid = np.linspace(0, 1, 11)
+    profile = np.array([9, 9, 1, 2, 3, 2, 1, 2, 3, 9, 9], dtype=float)
+    # window 0.2..0.8 holds [1, 2, 3, 2, 1, 2, 3]: (3 - 1) / 2
+    assert vp.modulation_index(profile, grid) == pytest.approx(1.0)
+    pos = np.random.default_rng(0).normal(size=(50, 4, 2))
+    np.testing.assert_allclose(
+        vp.positional_variance(pos), pos[..., 0].var(0, ddof=1) + pos[..., 1].var(0, ddof=1)
+    )
+    with pytest.raises(ValueError, match=r"shape \(N, T, 2\)"):
+        vp.positional_variance(pos[0])
+    with pytest.raises(ValueError, match="window"):
+        vp.modulation_index(profile, grid, window=(0.21, 0.29))
+
+
+def test_via_point_task_scales_and_errors():
+    plant, _ = vp.load_plant()
+    task = vp.via_point_task(plant, [[0.1, 0.0], [0.2, 0.1]], [5, 10], horizon=10,
+                             scales=[2.0, 1.0])
+    assert [c.scale for c in task.constraints] == [2.0, 1.0]
+    assert [c.step for c in task.constraints] == [5, 10]
+    assert task.weight == pytest.approx(1 / 4)
+    assert task.stop is not None
+    assert vp.via_point_task(plant, [[0.1, 0.0]], [10], horizon=10, stop=False).stop is None
+    with pytest.raises(ValueError, match="one entry per target"):
+        vp.via_point_task(plant, [[0.1, 0.0]], [5, 10], horizon=10)
+    with pytest.raises(ValueError, match=r"shape \(P, 2\)"):
+        vp.via_point_task(plant, [0.1, 0.0], [5], horizon=10)
+    with pytest.raises(ValueError, match="start"):
+        vp.build([[0.1, 0.0]], [10], horizon=10, start=[0.0])
+
+
+# --------------------------------------------------------------------------- the simulation
+def test_config_validation():
+    with pytest.raises(ValueError, match="n_trials"):
+        sim3.run(dataclasses.replace(sim3.Config.quick(), n_trials=1), seed=0)
+    with pytest.raises(ValueError, match="targets"):
+        sim3.run(dataclasses.replace(sim3.Config.quick(), targets=((0.0, 0.0),)), seed=0)
+    with pytest.raises(ValueError, match="initial_passage_ms"):
+        sim3.run(dataclasses.replace(sim3.Config.quick(), initial_passage_ms=(400,)), seed=0)
+    with pytest.raises(ValueError, match="engine"):
+        sim3.run(sim3.Config.quick(), seed=0, engine="gpu")
+
+
+def test_summary_has_the_required_keys(result):
+    s = result.summary()
+    for key in ("sim", "seed", "quick", "config", "expected_cost", "metrics", "claims",
+                "runtime_s", "versions"):
+        assert key in s
+    assert s["sim"] == "sim3"
+    assert set(s["metrics"]) == {"linear", "mujoco"}
+    T = 152
+    for e in ("linear", "mujoco"):
+        m = s["metrics"][e]
+        for name in sim3.CONTROLLERS:
+            assert isinstance(m[name]["modulation_index"], float)
+            assert m[name]["modulation_index"] > 0
+            prof = np.array(m[name]["variance_profile_m2"])
+            assert prof.shape == (sim3.METRIC_PROFILE_POINTS,) and np.all(prof >= 0)
+        found = m["passage_times_ms"]["found"]
+        assert m["A"]["passage_times_ms"] == found
+        assert len(found) == 3 and 10 < found[0] < found[1] < found[2] < 10 * T
+        assert m["passage_times_ms"]["paper_model"] == [460, 750, 1050]
+        assert len(m["B"]["passage_times_ms"]) == 19 and m["B"]["n_targets"] == 21
+        assert np.all(np.diff(m["B"]["passage_times_ms"]) > 0)
+        assert m["track_A"]["n_targets"] == 21
+    assert set(s["expected_cost"]) >= set(sim3.CONTROLLERS)
+    ids = {c["id"] for c in s["claims"]}
+    assert {"modulation_A_exceeds_B", "tracking_difference_is_offset"} <= ids
+    for c in s["claims"]:
+        assert isinstance(c["holds"], bool)
+        assert isinstance(c["values"], dict) and c["values"]
+
+
+def test_tracking_adjustment_reduces_the_mismatch(result):
+    for name in ("track_A", "track_B"):
+        mis = result.metrics["linear"][name]["adjustment_mismatch_m"]
+        assert len(mis) == sim3.Config.quick().tracking_iterations + 1
+        assert mis[-1] < mis[0]
+
+
+def test_B_targets_lie_on_A_mean_path_and_share_its_timing(result):
+    d = result.data
+    path = d["design__A__mean_path"]  # the solver's mean path of condition A
+    steps = d["steps_B"]
+    # each target is on the polyline, and its step is the nearest sample of the path
+    np.testing.assert_allclose(vp.nearest_on_path(path, d["targets_B"]), d["targets_B"],
+                               atol=1e-12)
+    dist = np.linalg.norm(path[None] - d["targets_B"][:, None], axis=2)
+    np.testing.assert_array_equal(np.argmin(dist, axis=1) + 1, steps)
+    # equally spaced in arc length: consecutive targets 1/20 of the path apart (along it)
+    s = vp.arc_length(path)
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1).max()
+    s_at = s[steps - 1]
+    np.testing.assert_allclose(np.diff(np.r_[0.0, s_at]), s[-1] / 20, atol=2 * seg)
+    assert steps[-1] == d["steps_A"][-1]
+
+
+def _neighbours_evaluated(result, directions, h):
+    d = result.data
+    costs = {tuple(t): c for t, c in zip(d["search_evaluated_steps"].tolist(),
+                                           d["search_evaluated_cost"], strict=True)}
+    best = tuple(int(v) for v in d["steps_A"][:-1])
+    T = int(d["steps_A"][-1])
+    for dv in directions:
+        t = tuple(a + h * b for a, b in zip(best, dv, strict=True))
+        if all(x < y for x, y in zip((1,) + t, t + (T,), strict=True)):
+            assert t in costs, f"neighbour {t} of {best} was not evaluated"
+            assert costs[t] >= costs[best]
+    assert costs[best] == min(costs.values())
+
+
+def test_found_passage_times_beat_their_neighbours(result):
+    # quick search: single-coordinate moves of 8 steps
+    k = 3
+    axes = [tuple(d if j == i else 0 for j in range(k)) for i in range(k) for d in (-1, 1)]
+    _neighbours_evaluated(result, axes, sim3.Config.quick().step_sizes[-1])
+
+
+@pytest.mark.slow
+def test_paper_size_run():
+    r = sim3.run(sim3.Config(), seed=SEED, engine="both")
+    # the polished search ends in a local minimum of the full +-1 neighbourhood
+    _neighbours_evaluated(r, [d for d in itertools.product((-1, 0, 1), repeat=3) if any(d)], 1)
+    for e in ("linear", "mujoco"):
+        assert len(r.metrics[e]["passage_times_ms"]["found"]) == 3
+    mis = r.metrics["linear"]["track_A"]["adjustment_mismatch_m"]
+    assert np.all(np.diff(mis) < 0)
+
+
+def test_same_seed_same_summary(result):
+    again = sim3.run(sim3.Config.quick(), seed=SEED, engine="both")
+    a, b = result.summary(), again.summary()
+    a.pop("runtime_s"), b.pop("runtime_s")
+    assert a == b
+
+
+def test_plot_from_saved_result(result, tmp_path):
+    import matplotlib.pyplot as plt
+
+    base.save_result(result, tmp_path)
+    loaded = base.load_result(tmp_path)
+    figs = sim3.plot(loaded)
+    assert set(figs) == {"via_points", "passage_search"}
+    for fig in figs.values():
+        assert fig.axes
+        plt.close(fig)

@@ -3,6 +3,7 @@
     ofc-mj list
     ofc-mj run NAME [NAME ...] | all [--quick] [--trials N] [--seed S]
                [--engine linear|mujoco|both] [--out DIR] [--quiet]
+               [--workers N | --dask ADDRESS]
     ofc-mj plot NAME [NAME ...] | all [--out DIR]
     ofc-mj validate [--out DIR]
 
@@ -10,12 +11,20 @@ Results go to ``DIR/NAME/`` (default ``./ofc_results``): ``summary.json``,
 ``data.npz`` and the figures as PNG and SVG.  Each folder is written under a
 temporary name and renamed when complete, so a folder that exists is whole.
 Bad arguments give a one-line error on stderr and exit status 2.
+
+Independent pieces of work run on a local process pool (``--workers``) or a
+Dask cluster (``--dask``): one simulation's sweep (sim3's passage times, sim7's
+M, sim9's frequencies, sim10's seeds), or each simulation of a multi-name run.
+Every piece carries its own seed, so results do not depend on where it ran.
+A simulation that fails is reported by name (exit status 1) with what
+finished kept in ``DIR/.NAME.failed/``; the others are written as usual.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import os
 import shutil
 import sys
@@ -69,6 +78,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--engine", choices=("linear", "mujoco", "both"), default="both")
     r.add_argument("--out", type=Path, default=Path("ofc_results"), help="output folder")
     r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.add_argument("--workers", type=_positive_int, default=None,
+                   help="local worker processes (default: one per CPU; 1: this process)")
+    r.add_argument("--dask", metavar="ADDRESS", default=None,
+                   help="run the pieces on a Dask scheduler (needs ofc_mj[distributed])")
 
     pl = sub.add_parser("plot", help="redraw figures from saved results")
     pl.add_argument("names", nargs="+", metavar="NAME", help="simulation names, or 'all'")
@@ -144,29 +157,73 @@ def _cmd_list(args) -> int:
     return 0
 
 
+def _config(name: str, quick: bool, trials: int | None):
+    from ofc_mj import sims
+
+    module = sims.get(name)
+    config = module.Config.quick() if quick else module.Config()
+    if trials is not None:
+        config = dataclasses.replace(config, n_trials=trials)
+    return config
+
+
+def run_sim(name: str, config, seed: int, engine: str, quick: bool, executor=None):
+    """Run one simulation (a module-level function: a piece of ``run all``)."""
+    from ofc_mj import sims
+
+    module = sims.get(name)
+    kwargs = {"seed": seed, "engine": engine}
+    if executor is not None and "executor" in inspect.signature(module.run).parameters:
+        kwargs["executor"] = executor
+    result = module.run(config, **kwargs)
+    return dataclasses.replace(result, quick=bool(quick))
+
+
+def _write_failure(out: Path, name: str, exc: BaseException) -> Path:
+    """``out/.NAME.failed/``: what failed, and the pieces that finished (pickled)."""
+    import json
+    import pickle
+
+    from ofc_mj.executors import PieceError
+
+    folder = out / f".{name}.failed"
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir()
+    failures = exc.failures if isinstance(exc, PieceError) else {name: repr(exc)}
+    finished = exc.results if isinstance(exc, PieceError) else {}
+    (folder / "failures.json").write_text(
+        json.dumps({"failed": failures, "finished": list(finished)}, indent=2), encoding="utf-8"
+    )
+    if finished:
+        with open(folder / "finished_pieces.pkl", "wb") as fh:
+            pickle.dump(finished, fh)
+    return folder
+
+
 def _cmd_run(args) -> int:
     from ofc_mj import plotting, sims
+    from ofc_mj.executors import Piece, PieceError, make_executor, run_pieces
     from ofc_mj.sims.base import save_result
 
     names = _resolve_names(args.names)
     out = _writable_dir(args.out)
+    configs = {n: _config(n, args.quick, args.trials) for n in names}
+    try:
+        executor_cm = make_executor(workers=args.workers, dask=args.dask)
+        executor = executor_cm.__enter__()
+    except (ValueError, ImportError, ConnectionError) as exc:
+        raise CLIError(f"ofc-mj run: {exc}") from None
     progress = None
     if not args.quiet:
         from tqdm import tqdm
 
         progress = tqdm(total=len(names), unit="sim", file=sys.stderr)
-    for name in names:
-        module = sims.get(name)
-        config = module.Config.quick() if args.quick else module.Config()
-        if args.trials is not None:
-            config = dataclasses.replace(config, n_trials=args.trials)
-        if progress is not None:
-            progress.set_description(name)
-        t0 = time.perf_counter()
-        result = module.run(config, seed=args.seed, engine=args.engine)
-        result = dataclasses.replace(result, quick=bool(args.quick))
+    t0 = time.perf_counter()
 
-        def fill(folder, result=result, module=module):
+    def write(name, result):
+        module = sims.get(name)
+
+        def fill(folder):
             save_result(result, folder)
             with plotting.style():
                 _save_figures(module.plot(result), folder)
@@ -175,13 +232,46 @@ def _cmd_run(args) -> int:
         if progress is not None:
             progress.update(1)
             held = sum(c.holds for c in result.claims)
-            progress.write(
-                f"{name}: {held}/{len(result.claims)} claims hold, "
-                f"{time.perf_counter() - t0:.1f} s -> {folder}"
-            )
-    if progress is not None:
-        progress.close()
-    return 0
+            progress.write(f"{name}: {held}/{len(result.claims)} claims hold, "
+                           f"{result.runtime_s:.1f} s -> {folder}")
+
+    failed: dict[str, BaseException] = {}
+    try:
+        if len(names) == 1:
+            # one simulation: its own pieces (sweeps) go to the executor
+            name = names[0]
+            if progress is not None:
+                progress.set_description(name)
+            try:
+                result = run_sim(name, configs[name], args.seed, args.engine, args.quick,
+                                 executor)
+            except PieceError as exc:
+                failed[name] = exc
+            else:
+                write(name, result)
+        else:
+            # several: each simulation is a piece (results do not depend on where it ran)
+            pieces = [Piece(n, run_sim, (n, configs[n], args.seed, args.engine, args.quick))
+                      for n in names]
+            try:
+                results = run_pieces(pieces, executor=executor)
+            except PieceError as exc:
+                results = exc.results
+                failed.update({n: RuntimeError(msg) for n, msg in exc.failures.items()})
+            for name, result in results.items():
+                write(name, result)
+    finally:
+        executor_cm.__exit__(None, None, None)
+        if progress is not None:
+            progress.close()
+    for name, exc in failed.items():
+        folder = _write_failure(out, name, exc)
+        last = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+        print(f"ofc-mj run: {name} failed: {last} (details: {folder})", file=sys.stderr)
+    if not args.quiet:
+        print(f"{len(names) - len(failed)}/{len(names)} simulations written to {out} "
+              f"in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def _cmd_plot(args) -> int:

@@ -95,7 +95,7 @@ def _check_workers(workers) -> int:
 
 @contextlib.contextmanager
 def make_executor(
-    *, workers: int | None = None, dask: str | None = None, timeout: float = DASK_TIMEOUT_S
+    *, workers: int | None = None, dask: str | None = None, timeout: float | None = None
 ) -> Iterator[cf.Executor | None]:
     """An executor for :func:`run_pieces`, closed on exit.
 
@@ -103,7 +103,8 @@ def make_executor(
       workers: size of the local process pool; ``1`` runs in this process
         (yields None); default: the number of CPUs.  Ignored with ``dask``.
       dask: address of a Dask scheduler (e.g. ``"tcp://127.0.0.1:8786"``).
-      timeout: seconds to wait for the scheduler to answer.
+      timeout: seconds to wait for the scheduler to answer (default
+        :data:`DASK_TIMEOUT_S`).
 
     Raises:
       ValueError: ``workers`` not a positive integer.
@@ -111,6 +112,7 @@ def make_executor(
       ConnectionError: nothing answers at ``dask`` within ``timeout`` seconds.
     """
     if dask is not None:
+        timeout = DASK_TIMEOUT_S if timeout is None else float(timeout)
         try:
             from distributed import Client
         except ImportError as exc:  # pragma: no cover - depends on the extra

@@ -6,6 +6,8 @@
                [--workers N | --dask ADDRESS]
     ofc-mj plot NAME [NAME ...] | all [--out DIR]
     ofc-mj validate [--out DIR]
+    ofc-mj render NAME [--trials K] [--seed S] [--out FILE.mp4|FILE.gif] [--width W --height H]
+    ofc-mj report [--out DIR]
 
 Results go to ``DIR/NAME/`` (default ``./ofc_results``): ``summary.json``,
 ``data.npz`` and the figures as PNG and SVG.  Each folder is written under a
@@ -92,6 +94,11 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--trials", type=_positive_int, default=None, help="trials per plant")
     v.add_argument("--seed", type=_nonneg_int, default=0)
     v.add_argument("--quiet", action="store_true")
+
+    from ofc_mj import render_cli  # parsers only: the renderer is imported by `render` itself
+
+    render_cli.add_render_parser(sub)
+    render_cli.add_report_parser(sub)
     return p
 
 
@@ -271,6 +278,12 @@ def _cmd_run(args) -> int:
     if not args.quiet:
         print(f"{len(names) - len(failed)}/{len(names)} simulations written to {out} "
               f"in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    if args.names == ["all"]:
+        from ofc_mj import report
+
+        path = report.write(out)
+        if not args.quiet:
+            print(f"report -> {path}", file=sys.stderr)
     return 1 if failed else 0
 
 
@@ -308,9 +321,12 @@ def _cmd_validate(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        return {"list": _cmd_list, "run": _cmd_run, "plot": _cmd_plot, "validate": _cmd_validate}[
-            args.command
-        ](args)
+        from ofc_mj import render_cli
+
+        commands = {"list": _cmd_list, "run": _cmd_run, "plot": _cmd_plot,
+                    "validate": _cmd_validate, "render": render_cli.cmd_render,
+                    "report": render_cli.cmd_report}
+        return commands[args.command](args)
     except CLIError as exc:
         print(str(exc), file=sys.stderr)
         return 2

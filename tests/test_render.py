@@ -1,0 +1,263 @@
+"""Offscreen rendering (ofc_mj.render, ofc_mj.scenes, ofc-mj render).
+
+The renderer needs an OpenGL backend (EGL: a GPU driver or Mesa's llvmpipe; or
+OSMesa).  Where none exists the rendering tests are skipped with the reason
+RenderError gives; everything else (validation, scene building) runs anyway.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ofc_mj import render, scenes
+from ofc_mj.render import Marker, RenderError, Scene, SceneRenderer
+
+W, H = 160, 120
+
+
+@pytest.fixture(scope="module")
+def sim1_scene() -> Scene:
+    from ofc_mj.sims import sim1_redundant_reach as sim1
+
+    return scenes.SCENES["sim1"](sim1.Config(), seed=3, n_trials=4)
+
+
+def _renderer(scene, **kw) -> SceneRenderer:
+    try:
+        return SceneRenderer(scene, width=W, height=H, **kw)
+    except RenderError as exc:
+        pytest.skip(f"no OpenGL backend here: {exc}")
+
+
+# ------------------------------------------------------------------ validation (no GL)
+
+
+def test_marker_validation():
+    with pytest.raises(ValueError, match="kind must be one of"):
+        Marker("cone", [0, 0, 0], 0.1)
+    with pytest.raises(ValueError, match=r"pos of a line must have shape \(2, 3\)"):
+        Marker("line", [0, 0, 0], 0.01)
+    with pytest.raises(ValueError, match="two distinct end points"):
+        Marker("capsule", [[0, 0, 0], [0, 0, 0]], 0.01)
+    with pytest.raises(ValueError, match=r"size must have shape \(3,\)"):
+        Marker("box", [0, 0, 0], 0.1)
+    with pytest.raises(ValueError, match="size must be positive"):
+        Marker("sphere", [0, 0], -1.0)
+    with pytest.raises(ValueError, match=r"rgba entries must be in \[0, 1\]"):
+        Marker("sphere", [0, 0], 0.1, (2, 0, 0, 1))
+    m = Marker("sphere", (0.1, 0.2), 0.01)
+    np.testing.assert_array_equal(m.pos, [0.1, 0.2, 0.0])  # (x, y) means (x, y, 0)
+
+
+def test_scene_validation(sim1_scene):
+    plant = sim1_scene.plant
+    with pytest.raises(ValueError, match=r"qpos must have shape \(K, T, nq=2\)"):
+        Scene(plant=plant, qpos=np.zeros((3, 5)))
+    bad = np.zeros((2, 4, 2))
+    bad[1, 2, 0] = np.nan
+    with pytest.raises(ValueError, match="trial 1, step 2, entry 0"):
+        Scene(plant=plant, qpos=bad)
+    with pytest.raises(ValueError, match="markers\\[0\\] must be a Marker"):
+        Scene(plant=plant, qpos=np.zeros((1, 2, 2)), markers=("target",))
+    with pytest.raises(ValueError, match="trail_bodies must name bodies"):
+        Scene(plant=plant, qpos=np.zeros((1, 2, 2)), trail_bodies=("elbow",))
+    with pytest.raises(ValueError, match="plant must be an ofc_mj Plant"):
+        Scene(plant=object(), qpos=np.zeros((1, 2, 2)))
+
+
+def test_sim1_scene_is_mujoco_trials(sim1_scene):
+    sc = sim1_scene
+    assert sc.qpos.shape == (4, 50, 2)
+    np.testing.assert_allclose(sc.qpos[:, 0], [[0.2, 0.2]] * 4)  # known start (S1 = 0)
+    assert sc.trail_bodies == ("hand",)
+    kinds = sorted(m.kind for m in sc.markers)
+    assert kinds == ["line", "sphere"]
+    line = next(m for m in sc.markers if m.kind == "line")
+    d = line.pos[1] - line.pos[0]
+    assert np.degrees(np.arctan2(d[1], d[0])) == pytest.approx(-20.0)
+    np.testing.assert_allclose(np.cross(line.pos[0], d), 0.0, atol=1e-12)  # through the origin
+
+
+def test_render_rejects_bad_arguments(sim1_scene, tmp_path):
+    with pytest.raises(ValueError, match="out must end in one of"):
+        render.render_scene(sim1_scene, out=tmp_path / "x.avi")
+    with pytest.raises(ValueError, match="even width and height"):
+        render.render_scene(sim1_scene, width=161, height=120, out=tmp_path / "x.mp4")
+    with pytest.raises(ValueError, match="fps must be a number in 1..240"):
+        render.render_scene(sim1_scene, fps=0, out=tmp_path / "x.gif")
+    with pytest.raises(ValueError, match="width must be an integer in 16..4096"):
+        SceneRenderer(sim1_scene, width=8, height=120)
+
+
+def test_importing_the_package_does_not_import_the_renderer():
+    code = (
+        "import sys, ofc_mj, ofc_mj.cli, ofc_mj.physics, ofc_mj.sims, ofc_mj.report, "
+        "ofc_mj.render_cli\n"
+        "bad = [m for m in sys.modules if m.startswith(('ofc_mj.render', 'ofc_mj.scenes', "
+        "'mujoco.egl', 'mujoco.osmesa', 'OpenGL')) and m != 'ofc_mj.render_cli']\n"
+        "assert not bad, bad\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)
+
+
+# ------------------------------------------------------------------ rendering
+
+
+def test_frames_show_trials_and_targets(sim1_scene):
+    """The image is not blank and each marker's colour is at its projected pixel."""
+    no_markers = Scene(plant=sim1_scene.plant, qpos=sim1_scene.qpos)
+    with _renderer(sim1_scene) as r:  # with the text: not blank
+        for img in (r.frame(0), r.frame(sim1_scene.T - 1)):
+            assert img.std() > 10  # background, bodies, trails, markers, text
+            assert len(np.unique(img.reshape(-1, 3), axis=0)) > 20
+    # pixel checks without text (labels and overlays could cover the points checked)
+    with _renderer(no_markers, overlay=False) as r:
+        bare = r.frame(0)
+    with _renderer(sim1_scene, overlay=False) as r:
+        first, last = r.frame(0), r.frame(sim1_scene.T - 1)
+        assert first.shape == (H, W, 3) and first.dtype == np.uint8
+        line = next(m for m in sim1_scene.markers if m.kind == "line")
+        # two points on the line, near its ends (away from the bodies, which start at (0.2, 0.2))
+        pts = np.array([0.9 * line.pos[0] + 0.1 * line.pos[1],
+                        0.1 * line.pos[0] + 0.9 * line.pos[1]])
+        pix = np.floor(r.project(pts)).astype(int)
+        start = np.floor(r.project(np.array([[0.2, 0.2, 0.0]]))).astype(int)[0]
+        hand = np.floor(r.project(np.c_[sim1_scene.qpos[:, -1], np.zeros(4)])).astype(int)
+    bg = np.median(first.reshape(-1, 3), axis=0)
+    for col, row in pix:
+        assert 0 <= col < W and 0 <= row < H
+        c = first[row, col].astype(int)
+        # the line's colour is there: the pixel has the marker's hue (the lit colour is the
+        # rgba scaled by the lighting, then clipped at 255, which keeps the direction to
+        # within a few degrees: cosine > 0.95 is ~18 degrees) ...
+        rgb = np.asarray(line.rgba[:3])
+        assert c @ rgb / (np.linalg.norm(c) * np.linalg.norm(rgb)) > 0.95, c
+        # ... which the render without markers does not have there
+        assert np.abs(c - bare[row, col].astype(int)).max() > 60
+    # the start marker (grey) is covered by the translucent bodies at step 0, so it shows
+    # through them: the pixel differs from the marker-free render
+    col, row = start
+    assert np.abs(first[row, col].astype(int) - bare[row, col].astype(int)).max() > 10
+    # at the last step every trial's hand is drawn (bluish) where its final qpos projects
+    for col, row in hand:
+        c = last[row, col].astype(int)
+        assert c[2] > c[0] + 20 and np.abs(c - bg).max() > 40, c
+
+
+def test_render_gif_and_png(sim1_scene, tmp_path):
+    from PIL import Image
+
+    try:
+        gif = render.render_scene(sim1_scene, width=W, height=H, fps=20, hold=0.5,
+                                  out=tmp_path / "sim1.gif")
+    except RenderError as exc:
+        pytest.skip(f"no OpenGL backend here: {exc}")
+    with Image.open(gif) as im:
+        assert im.size == (W, H)
+        assert im.n_frames == sim1_scene.T  # one per step
+        im.seek(im.n_frames - 1)
+        assert im.info["duration"] == 50 + 500  # 20 fps, the last frame held 0.5 s
+    png = render.render_scene(sim1_scene, width=W, height=H, out=tmp_path / "last.png")
+    with Image.open(png) as im:
+        assert im.size == (W, H)
+    assert not list(tmp_path.glob(".*partial*"))
+
+
+def test_render_mp4(sim1_scene, tmp_path):
+    pytest.importorskip("imageio_ffmpeg", reason="mp4 needs imageio-ffmpeg (ofc_mj[render])")
+    import imageio.v2 as imageio
+
+    try:
+        out = render.render_scene(sim1_scene, width=W, height=H, fps=25, hold=0.0,
+                                  out=tmp_path / "sim1.mp4")
+    except RenderError as exc:
+        pytest.skip(f"no OpenGL backend here: {exc}")
+    reader = imageio.get_reader(out)
+    frames = [f for f in reader]
+    reader.close()
+    assert len(frames) == sim1_scene.T  # hold=0: one frame per step
+    assert frames[-1].shape == (H, W, 3)
+    assert frames[-1].std() > 10
+
+
+def test_cmd_render_writes_the_file(tmp_path, capsys):
+    from ofc_mj import render_cli
+
+    out = tmp_path / "sim1.png"
+    args = argparse.Namespace(name="sim1", trials=2, seed=0, out=out, width=64, height=48,
+                              fps=30.0)
+    try:
+        assert render_cli.cmd_render(args) == 0
+    except Exception as exc:  # the CLI turns RenderError into CLIError
+        if "no OpenGL backend" in str(exc):
+            pytest.skip(str(exc))
+        raise
+    assert out.is_file() and "sim1: 2 trials, 50 steps" in capsys.readouterr().out
+    from ofc_mj.cli import CLIError
+
+    with pytest.raises(CLIError, match="unknown simulation 'simX'"):
+        render_cli.cmd_render(argparse.Namespace(**{**vars(args), "name": "simX"}))
+    with pytest.raises(CLIError, match="--out must end in .mp4, .gif or .png"):
+        render_cli.cmd_render(argparse.Namespace(**{**vars(args), "out": tmp_path / "a.txt"}))
+
+
+def test_backend_fallback_reports_or_uses_osmesa(tmp_path):
+    """With EGL made to fail, rendering falls back to OSMesa, or names what to install."""
+    code = (
+        "import numpy as np\n"
+        "from ofc_mj import plants, render\n"
+        "p = plants.load('point_mass_2d', filter_order=2)\n"
+        "sc = render.Scene(plant=p, qpos=np.zeros((1, 2, 2)))\n"
+        "try:\n"
+        "    with render.SceneRenderer(sc, width=32, height=32) as r:\n"
+        "        r.frame(1)\n"
+        "    print('BACKEND', render.gl_backend())\n"
+        "except render.RenderError as exc:\n"
+        "    print('ERROR', exc)\n"
+    )
+    env = {**os.environ, "MUJOCO_EGL_DEVICE_ID": "999"}  # no such EGL device: EGL fails
+    env.pop("MUJOCO_GL", None)
+    env.pop("PYOPENGL_PLATFORM", None)
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         cwd=Path(__file__).parent, timeout=120)
+    assert res.returncode == 0, res.stderr
+    out = res.stdout.strip().splitlines()[-1]
+    if out.startswith("BACKEND"):
+        assert out == "BACKEND osmesa"
+    else:
+        assert "egl:" in out and "osmesa:" in out and "libosmesa6" in out and "libegl1" in out
+        assert "\n" not in out  # one line
+
+
+def test_scenes_are_registered_simulations():
+    from ofc_mj import sims
+
+    assert set(scenes.SCENES) <= set(sims.REGISTRY)
+    assert "sim1" in scenes.SCENES
+    with pytest.raises(ValueError, match="no scene for 'simX'"):
+        scenes.scene("simX")
+    with pytest.raises(ValueError, match="n_trials must be a positive integer"):
+        scenes.scene("sim1", n_trials=0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(scenes.SCENES, key=lambda n: int(n[3:])))
+def test_every_scene_renders(name):
+    """Each simulation's scene at its paper Config: 2 MuJoCo trials, first and last frame."""
+    sc = scenes.scene(name, n_trials=2, seed=1)
+    assert sc.n_trials == 2 and sc.qpos.shape[2] == sc.plant.model.nq and sc.markers
+    with _renderer(sc) as r:
+        for t in (0, sc.T - 1):
+            img = r.frame(t)
+            assert img.std() > 10 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
+        pix = r.project(np.array([m.centre for m in sc.markers]))
+    inside = (pix[:, 0] >= 0) & (pix[:, 0] < W) & (pix[:, 1] >= 0) & (pix[:, 1] < H)
+    assert inside.all(), pix  # the view frames every marker

@@ -1,50 +1,34 @@
 """ofc_mj: optimal feedback control with multiplicative-noise LQG, checked in MuJoCo.
 
-Public names are re-exported here and loaded on first use, so that importing
-``ofc_mj`` stays cheap (no MuJoCo, no matplotlib) until a name is needed.
+The solver core is imported here (numpy, and numba for the compiled passes).  MuJoCo, matplotlib
+and the simulations live in submodules that are imported when used:
+``ofc_mj.plants``, ``ofc_mj.linearize``, ``ofc_mj.tasks``, ``ofc_mj.physics``,
+``ofc_mj.sims``.
 
-    Problem        the modified LQG problem (ofc_mj.problem)
-    Solution       solver output (ofc_mj.controller)
-    solve          iterative Kalman-LQG solver (ofc_mj.controller)
-    Trajectories   Monte Carlo output of either engine (ofc_mj.simulate)
-    Noise          explicit noise draws, for common random numbers (ofc_mj.simulate)
-    draw_noise     draw a Noise for a problem (ofc_mj.simulate)
-    simulate       linear-model Monte Carlo (ofc_mj.simulate)
-    augment_delay  extra sensory delay by state augmentation (ofc_mj.delay)
-    Delayed        augmented problem plus maps back (ofc_mj.delay)
+    Problem        the modified LQG problem                  (ofc_mj.problem)
+    solve          iterative Kalman-LQG solver -> Solution   (ofc_mj.controller)
+    simulate       linear-model Monte Carlo -> Trajectories  (ofc_mj.simulate)
+    Noise          explicit noise draws (common random numbers); draw_noise
+    augment_delay  extra sensory delay by state augmentation -> Delayed (ofc_mj.delay)
 """
 
-from __future__ import annotations
-
-import importlib
+from ofc_mj.controller import ConvergenceWarning, Solution, SolverError, solve
+from ofc_mj.delay import Delayed, augment_delay
+from ofc_mj.problem import Problem
+from ofc_mj.simulate import Noise, Trajectories, draw_noise, simulate
 
 __version__ = "0.1.0"
 
-_EXPORTS = {
-    "Problem": "ofc_mj.problem",
-    "Solution": "ofc_mj.controller",
-    "solve": "ofc_mj.controller",
-    "ConvergenceWarning": "ofc_mj.controller",
-    "SolverError": "ofc_mj.controller",
-    "Trajectories": "ofc_mj.simulate",
-    "Noise": "ofc_mj.simulate",
-    "draw_noise": "ofc_mj.simulate",
-    "simulate": "ofc_mj.simulate",
-    "augment_delay": "ofc_mj.delay",
-    "Delayed": "ofc_mj.delay",
-}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ofc_mj' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__all__ = [
+    "ConvergenceWarning",
+    "Delayed",
+    "Noise",
+    "Problem",
+    "Solution",
+    "SolverError",
+    "Trajectories",
+    "augment_delay",
+    "draw_noise",
+    "simulate",
+    "solve",
+]

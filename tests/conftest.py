@@ -1,5 +1,38 @@
-"""Test configuration: draw figures off-screen."""
+"""Shared test fixtures: headless matplotlib, golden ``kalman_lqg.m`` data from tests/data."""
+
+import json
+import pathlib
 
 import matplotlib
+import numpy as np
+import pytest
 
 matplotlib.use("Agg")
+
+DATA = pathlib.Path(__file__).parent / "data"
+GOLDEN = sorted(p.stem for p in DATA.glob("*.json"))
+
+
+def _load_golden(name: str):
+    """(Problem, outputs) for tests/data/<name>.json; a scalar 0 input means "absent"."""
+    from ofc_mj.problem import Problem
+
+    record = json.loads((DATA / f"{name}.json").read_text())
+    inp = record["inputs"]
+
+    def arr(key):
+        a = np.array(inp[key], dtype=float)
+        return None if a.ndim == 0 and a == 0 else a
+
+    problem = Problem(
+        arr("A"), arr("B"), arr("H"), arr("Q"), arr("R"),
+        C=arr("C"), C0=arr("C0"), D=arr("D"), D0=arr("D0"), E0=arr("E0"),
+        x1=arr("X1"), S1=arr("S1"),
+    )  # fmt: skip
+    return problem, record["outputs"]
+
+
+@pytest.fixture
+def golden():
+    """Loader: ``golden(name) -> (Problem, outputs)`` for a file of tests/data."""
+    return _load_golden

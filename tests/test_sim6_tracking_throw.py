@@ -4,18 +4,15 @@ from __future__ import annotations
 
 import json
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from ofc_mj import simulate, solve  # noqa: E402
-from ofc_mj.sims import sim5_throwing as sim5  # noqa: E402
-from ofc_mj.sims import sim6_tracking_throw as sim6  # noqa: E402
-from ofc_mj.sims.base import ENGINES, load_result, save_result  # noqa: E402
+from ofc_mj import simulate, solve
+from ofc_mj.evaluate import evaluate
+from ofc_mj.sims import sim5_throwing as sim5
+from ofc_mj.sims import sim6_tracking_throw as sim6
+from ofc_mj.sims.base import ENGINES, load_result, save_result
 
 REQUIRED = ("total_cost_optimal", "total_cost_tracking", "ball_landing_std_m_optimal",
             "ball_landing_std_m_tracking", "effort_optimal", "effort_tracking")
@@ -69,15 +66,15 @@ def test_task_optimal_controller_has_the_lower_sim5_cost(result):
 def test_evaluate_reproduces_the_solver_cost(problems):
     _, tp5, sol5, tp6, sol6, _, _ = problems
     for tp, sol in ((tp5, sol5), (tp6, sol6)):
-        ev = sim6.evaluate(tp.problem, sol)
+        ev = evaluate(tp.problem, sol.L, sol.K)
         np.testing.assert_allclose(ev.cost, sol.cost, rtol=EXACT_RTOL)
         np.testing.assert_allclose(ev.x_mean, sol.x_mean, rtol=EXACT_RTOL, atol=1e-12)
-        assert ev.task_error + ev.effort == pytest.approx(ev.cost, rel=1e-12)
+        assert ev.task_cost + ev.effort_cost == pytest.approx(ev.cost, rel=1e-12)
 
 
 def test_evaluate_matches_monte_carlo_for_the_tracking_controller(problems):
     _, tp5, _, _, sol6, _, _ = problems
-    ev = sim6.evaluate(tp5.problem, sol6)
+    ev = evaluate(tp5.problem, sol6.L, sol6.K)
     traj = simulate(tp5.problem, sol6, n_trials=400, rng=11)
     sem = traj.cost.std(ddof=1) / np.sqrt(traj.cost.size)
     # the mean of 400 trial costs has standard error sem; 4 SE: false alarm rate 6e-5
@@ -148,9 +145,8 @@ def test_plot_from_saved_result(result, tmp_path):
         (lambda: sim6.Config(target_iterations=-1), "target_iterations"),
         (lambda: sim6.Config(task=None), "task"),
         (lambda: sim6.run(sim6.Config.quick(), seed=0, engine="x"), "engine"),
-        (lambda: sim6.evaluate(sim5.build(sim5.ThrowTask()).problem,
-                               type("C", (), {"L": np.zeros((3, 2, 2)), "K": np.zeros(1)})()),
-         "controller"),
+        (lambda: evaluate(sim5.build(sim5.ThrowTask()).problem, np.zeros((3, 2, 2)),
+                          np.zeros(1)), "L must have shape"),
     ],
 )
 def test_errors(make, match):

@@ -9,7 +9,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from ofc_mj import simulate, solve
 from ofc_mj.sims import sim7_arm_synergy as sim7
 from ofc_mj.sims.base import load_result, save_result
 
@@ -108,37 +107,6 @@ def test_targets_are_reached_on_average(result):
             m = result.metrics[e][f"M={M}"]
             err = np.asarray(m["endpoint_mean_at_targets_m"]) - np.asarray(m["target_m"])
             assert np.abs(err).max() < 0.03
-
-
-def test_policy_moments_equal_solver_cost_and_monte_carlo():
-    tp = sim7.build_task(sim7.Config(), 2)
-    sol = solve(tp.problem)
-    pm = sim7.policy_moments(tp.problem, sol.L, sol.K)
-    # Same quantity computed by two recursions: rounding level.
-    assert pm.cost == pytest.approx(sol.cost, rel=1e-9)
-    np.testing.assert_allclose(pm.x_mean, sol.x_mean, atol=1e-10)
-    # A non-optimal controller (gains scaled by 0.8) costs more, and its exact cost agrees
-    # with Monte Carlo within 4 standard errors of the mean.
-    worse = dataclasses.replace(sol, L=0.8 * sol.L)
-    pw = sim7.policy_moments(tp.problem, worse.L, worse.K)
-    assert pw.cost > sol.cost
-    traj = simulate(tp.problem, worse, n_trials=2000, rng=3)
-    assert abs(traj.cost_mean - pw.cost) < 4 * traj.cost_sem
-    cov = traj.x_cov()
-    e = np.zeros(tp.problem.n)
-    e[: tp.nx] = tp.plant.endpoint
-    # Sample variance at step 50: relative SE sqrt(2/(N-1)) = 0.032; 4 SE.
-    ev_mc, ev_ex = e @ cov[49] @ e, e @ pw.x_cov[49] @ e
-    assert abs(ev_mc / ev_ex - 1) < 4 * np.sqrt(2 / 1999)
-
-
-def test_policy_moments_rejects_bad_gains():
-    tp = sim7.build_task(sim7.Config(), 1)
-    T, n, m, p = tp.problem.T, tp.problem.n, tp.problem.m, tp.problem.p
-    with pytest.raises(ValueError, match="L must have shape"):
-        sim7.policy_moments(tp.problem, np.zeros((T, m, n)), np.zeros((T - 1, n, p)))
-    with pytest.raises(ValueError, match="K must have shape"):
-        sim7.policy_moments(tp.problem, np.zeros((T - 1, m, n)), np.zeros((T - 1, n, p + 1)))
 
 
 def test_task_reading():

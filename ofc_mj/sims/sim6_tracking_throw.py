@@ -42,7 +42,7 @@ Readings taken here (parameters of :class:`Config` where a user could want anoth
   the standard error of the cost *difference* is that of the paired
   differences, far below the standard errors of the two costs.  The exact
   expected costs of both controllers under Sim 5's cost (moment propagation,
-  :func:`evaluate`) are reported beside them as ``expected_cost``.
+  :func:`ofc_mj.evaluate.evaluate`) are reported beside them as ``expected_cost``.
 * Metrics (per engine): ``total_cost_*`` (mean ``J``), ``task_error_*`` (mean of
   the ``x'Qx`` part), ``effort_*`` (mean of ``sum_t u_t'R u_t``, the effort term
   of ``J``; ``effort_sum_u2_*`` is ``sum_t |u_t|^2``), ``feedback_effort_*``
@@ -66,6 +66,7 @@ import numpy as np
 
 from ofc_mj import tasks
 from ofc_mj.controller import solve
+from ofc_mj.evaluate import evaluate
 from ofc_mj.plotting import ENGINE_LABEL, engine_note, new_figure
 from ofc_mj.problem import Problem
 from ofc_mj.sims import sim5_throwing as sim5
@@ -77,10 +78,8 @@ __all__ = [
     "DESCRIPTION",
     "NAME",
     "Config",
-    "Evaluation",
     "build_tracking",
     "check_same_layout",
-    "evaluate",
     "plot",
     "run",
     "tracking_steps",
@@ -173,91 +172,6 @@ def tracking_targets(task: sim5.ThrowTask, tp5, sol5, steps, *, iterations: int 
     return desired, targets
 
 
-# --------------------------------------------------------------------------- exact evaluation
-@dataclasses.dataclass(frozen=True, eq=False)
-class Evaluation:
-    """Exact expected cost of a controller ``(L, K)`` on a problem (linear model).
-
-    Attributes:
-      cost: ``E[sum_t x_t'Q_t x_t + sum_t u_t'R_t u_t]``.
-      task_error: the ``x'Qx`` part; effort: the ``u'Ru`` part.
-      x_mean: (T, n) mean state; x_cov: (T, n, n) state covariance.
-    """
-
-    cost: float
-    task_error: float
-    effort: float
-    x_mean: np.ndarray
-    x_cov: np.ndarray
-
-
-def evaluate(problem: Problem, controller) -> Evaluation:
-    r"""Expected cost of any gains ``L``, ``K`` on ``problem``, by moment propagation.
-
-    With ``w = [x; xhat]`` and the closed loop of :mod:`ofc_mj.simulate`,
-    ``w' = F w + noise``, ``F = [[A, -B L], [K H, A - B L - K H]]``, the second
-    moment ``M = E[w w']`` obeys
-
-    .. math::  M' = F M F' + \sum_i G_i M G_i' + \sum_j J_j M J_j'
-                   + \mathrm{blkdiag}(C_0 C_0',\ K D_0 D_0' K' + E_0 E_0'),
-
-    ``G_i = [[0, -B C_i L], [0, 0]]`` (control-space motor noise),
-    ``J_j = [[0, 0], [K D_j, 0]]`` (state-dependent sensory noise), from
-    ``E[x_1 x_1'] = x1 x1' + S1`` and ``xhat_1 = x1``.  The cost is
-    ``sum_t tr(Q_t M^{xx}_t) + sum_t tr(L_t' R_t L_t M^{hh}_t)``.  For the
-    solver's own gains it equals ``Solution.cost`` (tested).
-    """
-    if not isinstance(problem, Problem):
-        raise ValueError(f"problem must be an ofc_mj.Problem, got {type(problem).__name__}")
-    T, n, m, p = problem.T, problem.n, problem.m, problem.p
-    L = np.asarray(controller.L, dtype=float)
-    K = np.asarray(controller.K, dtype=float)
-    if L.shape != (T - 1, m, n) or K.shape != (T - 1, n, p):
-        raise ValueError(
-            f"controller must have L of shape {(T - 1, m, n)} and K of shape {(T - 1, n, p)}, "
-            f"got {L.shape} and {K.shape}"
-        )
-    A, B, H, Q, R = problem.A, problem.B, problem.H, problem.Q, problem.R
-    C, D = problem.C, problem.D
-    CC = problem.C0 @ problem.C0.T
-    EE = problem.E0 @ problem.E0.T
-    DD0 = problem.D0 @ problem.D0.T
-    x1 = problem.x1
-    mu = np.concatenate([x1, x1])
-    M = np.outer(mu, mu)
-    M[:n, :n] += problem.S1
-    x_mean = np.empty((T, n))
-    x_cov = np.empty((T, n, n))
-    task_error = effort = 0.0
-    for t in range(T):
-        Mxx, Mhh = M[:n, :n], M[n:, n:]
-        x_mean[t] = mu[:n]
-        x_cov[t] = Mxx - np.outer(mu[:n], mu[:n])
-        task_error += float(np.sum(Q[t] * Mxx))
-        if t == T - 1:
-            break
-        effort += float(np.sum((L[t].T @ R[t] @ L[t]) * Mhh))
-        BL, KH = B[t] @ L[t], K[t] @ H[t]
-        F = np.block([[A[t], -BL], [KH, A[t] - BL - KH]])
-        Mn = F @ M @ F.T
-        for i in range(C.shape[0]):
-            G = B[t] @ C[i] @ L[t]
-            Mn[:n, :n] += G @ Mhh @ G.T
-        for j in range(D.shape[0]):
-            KD = K[t] @ D[j]
-            Mn[n:, n:] += KD @ Mxx @ KD.T
-        Mn[:n, :n] += CC
-        Mn[n:, n:] += K[t] @ DD0 @ K[t].T + EE
-        M = 0.5 * (Mn + Mn.T)
-        mu = F @ mu
-        if not np.all(np.isfinite(M)):
-            raise FloatingPointError(f"evaluate: second moments overflowed at step t={t + 2}")
-    return Evaluation(
-        cost=task_error + effort, task_error=task_error, effort=effort, x_mean=x_mean,
-        x_cov=x_cov,
-    )
-
-
 # --------------------------------------------------------------------------- metrics
 def _split_cost(problem: Problem, traj) -> tuple[np.ndarray, np.ndarray]:
     """Per trial (task error, effort) of the cost of ``problem``, (N,) each."""
@@ -322,7 +236,8 @@ def run(config: Config, *, seed, engine: str = "both") -> SimResult:
         tp6 = build_tracking(task, steps, targets)
         check_same_layout(tp5, tp6)
         sol6 = solve(tp6.problem)
-        exact = {"optimal": evaluate(tp5.problem, sol5), "tracking": evaluate(tp5.problem, sol6)}
+        exact = {"optimal": evaluate(tp5.problem, sol5.L, sol5.K),
+                 "tracking": evaluate(tp5.problem, sol6.L, sol6.K)}
         sols = {"optimal": sol5, "tracking": sol6}
         # the same seed and the same problem dimensions: the same noise draws (CRN)
         trajs = {

@@ -38,7 +38,7 @@ Readings taken:
 * Variances are Monte Carlo sample variances (``ddof = 1``) over trials of the
   plant state (``common.plant_states``), in each engine, with common random
   numbers between the engines.  For the linear engine the exact values (the
-  moments of :func:`policy_moments`) are reported beside them (keys ending in
+  moments of :func:`ofc_mj.evaluate.evaluate`) are reported beside them (keys ending in
   ``_exact``).
 * The paper gives no trial count: the default is 1,000 trials per ``M``.
 
@@ -52,7 +52,7 @@ end-effector position at the targets, and ``joint_cov_at_targets_m2``: the
 Each ``M`` is one piece through :mod:`ofc_mj.executors`, with its own seed
 ``piece_seed(seed, "M", M)``.
 
-:func:`policy_moments` is the exact mean, covariance and expected cost of any
+:func:`ofc_mj.evaluate.evaluate` is the exact mean, covariance and expected cost of any
 fixed linear controller ``(L, K)`` on a problem (it need not be optimal for that
 problem's ``Q``); Sim 8 uses it to evaluate tracking controllers under this
 task's cost.
@@ -67,8 +67,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ofc_mj.controller import solve
+from ofc_mj.evaluate import Evaluation, evaluate
 from ofc_mj.executors import Piece, piece_seed, run_pieces
-from ofc_mj.problem import Problem
 from ofc_mj.sims import common
 from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
 
@@ -76,10 +76,8 @@ __all__ = [
     "DESCRIPTION",
     "NAME",
     "Config",
-    "PolicyMoments",
     "build_task",
     "plot",
-    "policy_moments",
     "run",
 ]
 
@@ -183,107 +181,6 @@ def build_task(config, M: int):
     return tasks.build(model, plant, task, noise)
 
 
-# --------------------------------------------------------------------------- exact moments
-@dataclasses.dataclass(frozen=True, eq=False)
-class PolicyMoments:
-    """Exact moments of a fixed linear controller on a problem (:func:`policy_moments`).
-
-    Attributes:
-      x_mean: (T, n) mean state.
-      x_cov: (T, n, n) state covariance.
-      task_cost: ``E sum_t x_t' Q_t x_t``.
-      effort_cost: ``E sum_t u_t' R_t u_t``.
-      cost: their sum, the expected total cost.
-    """
-
-    x_mean: np.ndarray
-    x_cov: np.ndarray
-    task_cost: float
-    effort_cost: float
-    cost: float
-
-
-def policy_moments(problem: Problem, L, K) -> PolicyMoments:
-    r"""Exact mean, covariance and expected cost of the controller ``(L, K)`` on ``problem``.
-
-    The joint state :math:`z = [x; \hat x]` of the model of :mod:`ofc_mj.problem`
-    evolves as :math:`z' = F z + \text{noise}` with
-
-    .. math:: F_t = \begin{bmatrix} A & -B L \\ K H & A - B L - K H \end{bmatrix},
-
-    and the noise terms add, given :math:`Z = E[z z']`: ``B C_i L Z_hh (B C_i L)'``
-    to the ``x`` block (control-dependent), ``K D_i Z_xx (K D_i)'`` to the
-    ``xhat`` block (state-dependent sensory), ``C0 C0'`` to ``x``,
-    ``K D0 D0' K' + E0 E0'`` to ``xhat``.  The mean is propagated by ``F`` and the
-    covariance by ``F V F'`` plus those terms, from ``x_1 ~ N(x1, S1)``,
-    ``xhat_1 = x1``.  The cost is ``sum_t tr(Q_t Z_xx,t) + sum_t tr(L_t' R_t L_t
-    Z_hh,t)``.  ``(L, K)`` need not be optimal for ``problem.Q``: this is how a
-    controller designed for one task is evaluated, exactly, under another.
-
-    Args:
-      problem: the model (its ``Q`` and ``R`` define the cost).
-      L: (T-1, m, n) control gains, ``u = -L xhat``.
-      K: (T-1, n, p) filter gains.
-
-    Raises:
-      ValueError: gains of the wrong shape or non-finite.
-      FloatingPointError: the moments overflowed (names the step).
-    """
-    if not isinstance(problem, Problem):
-        raise ValueError(f"problem must be an ofc_mj.Problem, got {type(problem).__name__}")
-    T, n, m, p = problem.T, problem.n, problem.m, problem.p
-    L = np.asarray(L, dtype=float)
-    K = np.asarray(K, dtype=float)
-    for name, G, want in (("L", L, (T - 1, m, n)), ("K", K, (T - 1, n, p))):
-        if G.shape != want:
-            raise ValueError(f"{name} must have shape {want} for {problem!r}, got {G.shape}")
-        if not np.all(np.isfinite(G)):
-            raise ValueError(f"{name} must be finite")
-    A, B, H, Q, R = problem.A, problem.B, problem.H, problem.Q, problem.R
-    CC = problem.C0 @ problem.C0.T
-    EE = problem.E0 @ problem.E0.T
-    DD0 = problem.D0 @ problem.D0.T
-    xs, hs = slice(0, n), slice(n, 2 * n)
-    mean = np.concatenate([problem.x1, problem.x1])
-    V = np.zeros((2 * n, 2 * n))
-    V[xs, xs] = problem.S1
-    x_mean = np.empty((T, n))
-    x_cov = np.empty((T, n, n))
-    task = effort = 0.0
-    for t in range(T):
-        mx, mh = mean[xs], mean[hs]
-        Zxx = V[xs, xs] + np.outer(mx, mx)
-        x_mean[t], x_cov[t] = mx, V[xs, xs]
-        task += float(np.sum(Q[t] * Zxx))
-        if t == T - 1:
-            break
-        Zhh = V[hs, hs] + np.outer(mh, mh)
-        LRL = L[t].T @ R[t] @ L[t]
-        effort += float(np.sum(LRL * Zhh))
-        BL = B[t] @ L[t]
-        KH = K[t] @ H[t]
-        F = np.block([[A[t], -BL], [KH, A[t] - BL - KH]])
-        Vn = F @ V @ F.T
-        for Ci in problem.C:
-            G = B[t] @ Ci @ L[t]
-            Vn[xs, xs] += G @ Zhh @ G.T
-        for Di in problem.D:
-            G = K[t] @ Di
-            Vn[hs, hs] += G @ Zxx @ G.T
-        Vn[xs, xs] += CC
-        Vn[hs, hs] += K[t] @ DD0 @ K[t].T + EE
-        V = 0.5 * (Vn + Vn.T)
-        mean = F @ mean
-        if not (np.all(np.isfinite(V)) and np.all(np.isfinite(mean))):
-            raise FloatingPointError(
-                f"policy_moments: the moments overflowed at step t={t + 2} (the closed loop "
-                "diverges)"
-            )
-    return PolicyMoments(
-        x_mean=x_mean, x_cov=x_cov, task_cost=task, effort_cost=effort, cost=task + effort
-    )
-
-
 # --------------------------------------------------------------------------- statistics
 def arm_statistics(task_problem, x: np.ndarray, steps: Sequence[int]) -> dict:
     """End-effector and joint statistics of plant states ``x`` (N, T, nx) of the arm.
@@ -314,7 +211,7 @@ def arm_statistics(task_problem, x: np.ndarray, steps: Sequence[int]) -> dict:
     return out
 
 
-def _exact_statistics(task_problem, moments: PolicyMoments, steps: Sequence[int]) -> dict:
+def _exact_statistics(task_problem, moments: Evaluation, steps: Sequence[int]) -> dict:
     plant = task_problem.plant
     nx = task_problem.nx
     pos = np.asarray(plant.position_index, dtype=int)
@@ -363,7 +260,7 @@ def _piece_M(config: Config, M: int, seed: int, engine: str) -> dict:
         for key in ("endpoint_mean", "endpoint_var", "joint_var_sum", "joint_cov"):
             data[f"{e}_M{M}_{key}"] = stats[key]
     if "linear" in metrics:
-        ex = _exact_statistics(tp, policy_moments(tp.problem, sol.L, sol.K), steps)
+        ex = _exact_statistics(tp, evaluate(tp.problem, sol.L, sol.K), steps)
         ev, jv = float(ex["endpoint_var_targets"].mean()), float(ex["joint_var_sum_targets"].mean())
         metrics["linear"].update(
             endpoint_var_at_targets_m2_exact=ev,

@@ -34,7 +34,7 @@ controllers see the same noise draws (common random numbers: one seed,
 comparison uses the paired per-trial differences to ``task_optimal``.  The
 primary evidence for the optimality claim is exact: for the linear model the
 expected Sim 7 cost of a fixed ``(L, K)`` is computed from its moments
-(:func:`ofc_mj.sims.sim7_arm_synergy.policy_moments`; for ``task_optimal`` it
+(:func:`ofc_mj.evaluate.evaluate`; for ``task_optimal`` it
 equals the solver's cost), keys ending in ``_exact``.  Theory guarantees that the
 task-optimal controller has the lowest expected Sim 7 cost among all
 controllers (the others are admissible controllers of the same problem).
@@ -63,6 +63,7 @@ import math
 import numpy as np
 
 from ofc_mj.controller import SolverError, solve
+from ofc_mj.evaluate import evaluate
 from ofc_mj.executors import Piece, piece_seed, run_pieces
 from ofc_mj.sims import common
 from ofc_mj.sims import sim7_arm_synergy as sim7
@@ -259,7 +260,7 @@ def _piece_controller(config: Config, name: str, seed: int, engine: str) -> dict
         data[f"{e}_{name}_endpoint_var"] = stats["endpoint_var"]
         data[f"{e}_{name}_endpoint_mean"] = stats["endpoint_mean"]
         costs[e] = total
-    pm = sim7.policy_moments(tp7.problem, ctrl.L, ctrl.K)
+    pm = evaluate(tp7.problem, ctrl.L, ctrl.K)
     if "linear" in metrics:
         row = np.zeros(tp7.problem.n)
         row[: tp7.nx] = tp7.plant.endpoint

@@ -61,7 +61,14 @@ from threadpoolctl import threadpool_limits
 
 from ofc_mj import plants
 from ofc_mj.problem import Problem
-from ofc_mj.simulate import Noise, Trajectories, draw_noise, initial_states, simulate
+from ofc_mj.simulate import (
+    Noise,
+    Trajectories,
+    check_gains,
+    draw_noise,
+    initial_states,
+    simulate,
+)
 from ofc_mj.tasks import TaskProblem
 
 __all__ = ["Comparison", "PhysicsError", "compare", "run"]
@@ -108,26 +115,6 @@ def _check_n_trials(n_trials) -> int:
     if N < 1:
         raise ValueError(f"n_trials must be a positive integer (>= 1), got {N}")
     return N
-
-
-def _gains(problem: Problem, solution) -> tuple[np.ndarray, np.ndarray]:
-    S, n, m, p = problem.T - 1, problem.n, problem.m, problem.p
-    out = []
-    for name, want in (("L", (S, m, n)), ("K", (S, n, p))):
-        if not hasattr(solution, name):
-            raise ValueError(
-                f"solution must have gains L and K; {type(solution).__name__} has no {name!r}"
-            )
-        G = np.asarray(getattr(solution, name), dtype=float)
-        if G.shape != want:
-            raise ValueError(
-                f"solution.{name} must have shape {want} for {problem!r}, got {G.shape}"
-            )
-        if not np.all(np.isfinite(G)):
-            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(G))[0])
-            raise ValueError(f"solution.{name} must be finite; entry {bad} is {G[bad]}")
-        out.append(G)
-    return out[0], out[1]
 
 
 def _resolve_noise(problem: Problem, n_trials, rng, noise) -> Noise:
@@ -222,7 +209,7 @@ def run(
         raise ValueError(f"task_problem must be a TaskProblem, got {type(task_problem).__name__}")
     tp = task_problem
     prob = tp.problem
-    L, K = _gains(prob, solution)
+    L, K = check_gains(prob, solution)
     noise = _resolve_noise(prob, n_trials, rng, noise)
     N = noise.n_trials
     if nthread is None:
@@ -480,7 +467,7 @@ def compare(
     if not isinstance(task_problem, TaskProblem):
         raise ValueError(f"task_problem must be a TaskProblem, got {type(task_problem).__name__}")
     prob = task_problem.problem
-    L, K = _gains(prob, solution)
+    L, K = check_gains(prob, solution)
     N = _check_n_trials(n_trials)
     if rng is None:
         raise ValueError("rng is required: pass a numpy Generator or an integer seed")

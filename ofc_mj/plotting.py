@@ -9,7 +9,7 @@ from __future__ import annotations
 import contextlib
 from importlib import resources
 
-__all__ = ["ENGINE_LABEL", "engine_note", "new_figure", "style"]
+__all__ = ["ENGINE_LABEL", "engine_note", "engines_label", "new_figure", "style"]
 
 ENGINE_LABEL = {"linear": "linear model", "mujoco": "MuJoCo physics"}
 
@@ -44,3 +44,11 @@ def engine_note(fig, engine: str, extra: str = "") -> None:
     label = ENGINE_LABEL.get(engine, engine)
     fig.text(0.995, 0.005, f"engine: {label}{(' | ' + extra) if extra else ''}",
              ha="right", va="bottom", fontsize=7, color="0.4")
+
+
+def engines_label(engines, where=("left", "right")) -> str:
+    """"linear model (left), MuJoCo physics (right)": which panel shows which engine."""
+    labels = [ENGINE_LABEL.get(e, e) for e in engines]
+    if len(labels) == 1:
+        return labels[0]
+    return ", ".join(f"{lab} ({side})" for lab, side in zip(labels, where, strict=False))

@@ -15,27 +15,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ofc_mj.cli import _nonneg_int, _positive_int
+
 __all__ = ["add_render_parser", "add_report_parser", "cmd_render", "cmd_report"]
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
-def _nonneg_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
-    return value
 
 
 def _size(text: str) -> int:

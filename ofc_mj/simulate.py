@@ -369,7 +369,8 @@ class Trajectories:
 
 
 # ------------------------------------------------------------------------------ simulate
-def _gains(problem: Problem, solution) -> tuple[np.ndarray, np.ndarray]:
+def check_gains(problem: Problem, solution) -> tuple[np.ndarray, np.ndarray]:
+    """``(L, K)`` of ``solution`` as float arrays, checked against ``problem``'s shapes."""
     S, n, m, p = problem.T - 1, problem.n, problem.m, problem.p
     out = []
     for name, want in (("L", (S, m, n)), ("K", (S, n, p))):
@@ -422,7 +423,7 @@ def simulate(problem: Problem, solution, *, n_trials=None, rng=None, noise=None)
     """
     if not isinstance(problem, Problem):
         raise TypeError(f"problem must be a Problem, got {type(problem).__name__}")
-    L, K = _gains(problem, solution)
+    L, K = check_gains(problem, solution)
     if noise is None:
         if n_trials is None:
             raise ValueError("pass either n_trials (with rng) or noise")

@@ -244,7 +244,7 @@ def test_validation_errors():
     sol = controller.solve(tp.problem)
     with pytest.raises(ValueError, match=r"solution.L must have shape \(29, 2, 7\)"):
         physics.run(tp, types.SimpleNamespace(L=sol.L[1:], K=sol.K), n_trials=2, rng=0)
-    with pytest.raises(ValueError, match="solution must have gains L and K"):
+    with pytest.raises(TypeError, match="solution must have gains L and K"):
         physics.run(tp, object(), n_trials=2, rng=0)
     with pytest.raises(ValueError, match="pass either n_trials"):
         physics.run(tp, sol)

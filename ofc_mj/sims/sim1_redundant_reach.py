@@ -241,14 +241,6 @@ def run(config: Config, *, seed, engine: str = "both") -> SimResult:
     )
 
 
-def _engine_note(engines) -> str:
-    labels = [plotting.ENGINE_LABEL.get(e, e) for e in engines]
-    if len(labels) == 1:
-        return labels[0]
-    sides = ("left", "right")
-    return ", ".join(f"{lab} ({side})" for lab, side in zip(labels, sides, strict=False))
-
-
 def plot(result: SimResult) -> dict:
     """``{"sim1_endpoints": Figure}``: paths and endpoints per engine, drawn from saved data.
 
@@ -299,6 +291,6 @@ def plot(result: SimResult) -> dict:
             ax.set_xlabel("x (m)")
             ax.set_ylabel("y (m)")
             ax.legend(loc="upper right")
-    fig.get_layout_engine().set(rect=(0.0, 0.025, 1.0, 0.975))  # room for the engine note
-    plotting.engine_note(fig, _engine_note(engines), extra=f"seed {result.seed}")
+    label = plotting.engines_label(engines, ("left", "right"))
+    plotting.engine_note(fig, label, extra=f"seed {result.seed}")
     return {"sim1_endpoints": fig}

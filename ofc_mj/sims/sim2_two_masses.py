@@ -223,14 +223,6 @@ def run(config: Config, *, seed, engine: str = "both") -> SimResult:
     )
 
 
-def _engine_note(engines) -> str:
-    labels = [plotting.ENGINE_LABEL.get(e, e) for e in engines]
-    if len(labels) == 1:
-        return labels[0]
-    sides = ("top", "bottom")
-    return ", ".join(f"{lab} ({side})" for lab, side in zip(labels, sides, strict=False))
-
-
 def plot(result: SimResult) -> dict:
     """``{"sim2_two_masses": Figure}``, drawn from saved data.
 
@@ -277,6 +269,6 @@ def plot(result: SimResult) -> dict:
             f"corr {m['final_corr_p1_p2']:.2f}"
         )
         right.legend(loc="upper left")
-    fig.get_layout_engine().set(rect=(0.0, 0.025, 1.0, 0.975))  # room for the engine note
-    plotting.engine_note(fig, _engine_note(engines), extra=f"seed {result.seed}")
+    label = plotting.engines_label(engines, ("top", "bottom"))
+    plotting.engine_note(fig, label, extra=f"seed {result.seed}")
     return {"sim2_two_masses": fig}

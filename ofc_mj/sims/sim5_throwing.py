@@ -74,7 +74,7 @@ import numpy as np
 
 from ofc_mj import plants, tasks
 from ofc_mj.controller import solve
-from ofc_mj.plotting import ENGINE_LABEL, engine_note, new_figure
+from ofc_mj.plotting import ENGINE_LABEL, engine_note, engines_label, new_figure
 from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
 from ofc_mj.sims.common import (
     POINT_MASS,
@@ -516,14 +516,6 @@ def run(config: Config, *, seed, engine: str = "both") -> SimResult:
 
 
 # --------------------------------------------------------------------------- plot
-def _footer(fig, text: str) -> None:
-    """:func:`ofc_mj.plotting.engine_note`, with room kept for it below the axes."""
-    engine = fig.get_layout_engine()
-    if engine is not None and hasattr(engine, "set"):
-        engine.set(rect=(0, 0.035, 1, 0.965))
-    engine_note(fig, text)
-
-
 def _engines(result) -> list[str]:
     return [e for e in ("linear", "mujoco") if e in result.metrics]
 
@@ -592,8 +584,7 @@ def plot(result) -> dict:
             f"{100 * m['ball_landing_std_if_independent_m']:.1f} cm", fontsize=9
         )
         zoom.legend(fontsize=7)
-    _footer(fig, " (top), ".join(ENGINE_LABEL[e] for e in engines)
-                + (" (bottom)" if len(engines) > 1 else ""))
+    engine_note(fig, engines_label(engines, ("top", "bottom")))
     figs["throw"] = fig
 
     fig, axes = new_figure(len(engines), 2, figsize=(8, 3.8 * len(engines)), squeeze=False)
@@ -616,7 +607,6 @@ def plot(result) -> dict:
             ax.set_ylabel(f"{F:g} s x release velocity deviation, {name} (m)")
             ax.set_title(f"{ENGINE_LABEL[e]}, {name}: correlation {corr[k]:.2f}", fontsize=9)
             ax.legend(fontsize=7)
-    _footer(fig, " (top), ".join(ENGINE_LABEL[e] for e in engines)
-                + (" (bottom)" if len(engines) > 1 else ""))
+    engine_note(fig, engines_label(engines, ("top", "bottom")))
     figs["covariation"] = fig
     return figs

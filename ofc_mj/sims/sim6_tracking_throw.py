@@ -67,7 +67,7 @@ import numpy as np
 from ofc_mj import tasks
 from ofc_mj.controller import solve
 from ofc_mj.evaluate import evaluate
-from ofc_mj.plotting import ENGINE_LABEL, engine_note, new_figure
+from ofc_mj.plotting import ENGINE_LABEL, engine_note, engines_label, new_figure
 from ofc_mj.problem import Problem
 from ofc_mj.sims import sim5_throwing as sim5
 from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
@@ -337,14 +337,6 @@ def run(config: Config, *, seed, engine: str = "both") -> SimResult:
 
 
 # --------------------------------------------------------------------------- plot
-def _footer(fig, text: str) -> None:
-    """:func:`ofc_mj.plotting.engine_note`, with room kept for it below the axes."""
-    engine = fig.get_layout_engine()
-    if engine is not None and hasattr(engine, "set"):
-        engine.set(rect=(0, 0.035, 1, 0.965))
-    engine_note(fig, text)
-
-
 _STYLE = {"optimal": dict(color="C0"), "tracking": dict(color="C1")}
 _LINE = {"linear": "-", "mujoco": "--"}
 
@@ -410,8 +402,7 @@ def plot(result) -> dict:
             ax.set_ylabel("y (m)")
             if row == 0 and col == 0:
                 ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(0.45, 1.0), ncol=2)
-    _footer(fig, " (left), ".join(ENGINE_LABEL[e] for e in engines)
-                + (" (right)" if len(engines) > 1 else ""))
+    engine_note(fig, engines_label(engines, ("left", "right")))
     figs["paths"] = fig
 
     t = d["time_ms"]
@@ -427,7 +418,7 @@ def plot(result) -> dict:
     ax.set_ylabel("hand positional variance tr Cov(p) (cm$^2$)")
     ax.set_title("positional variance along the movement")
     ax.legend(fontsize=7)
-    _footer(fig, _engine_text(engines))
+    engine_note(fig, _engine_text(engines))
     figs["variance"] = fig
 
     fig, axes = new_figure(2, 1, figsize=(7, 6), sharex=True, squeeze=False)
@@ -444,6 +435,6 @@ def plot(result) -> dict:
         ax.legend(fontsize=7)
     axes[1, 0].set_xlabel("time of u_t (ms)")
     axes[0, 0].set_title("where the effort is spent")
-    _footer(fig, _engine_text(engines))
+    engine_note(fig, _engine_text(engines))
     figs["effort"] = fig
     return figs

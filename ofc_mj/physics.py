@@ -149,7 +149,7 @@ def _user_act_index(mjm: mujoco.MjModel) -> np.ndarray:
 
 
 @contextlib.contextmanager
-def _no_python_act_dyn():
+def no_python_act_dyn():
     """No Python ``mjcb_act_dyn`` inside (a Batch refuses them); everything restored after."""
     with plants.act_dyn_callback_uninstalled():
         foreign = mujoco.get_mjcb_act_dyn()  # a callback of someone else's, if any
@@ -273,7 +273,7 @@ def run(
     # BLAS threads on these (N, n) x (n, n) products only contend with the
     # batch's stepping threads: one BLAS thread runs the loop 4x faster here.
     with (
-        _no_python_act_dyn(),
+        no_python_act_dyn(),
         threadpool_limits(limits=1, user_api="blas"),
         np.errstate(over="ignore", invalid="ignore"),
     ):

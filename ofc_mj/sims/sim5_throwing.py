@@ -72,7 +72,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from ofc_mj import plants, tasks
+from ofc_mj import physics, plants, tasks
 from ofc_mj.controller import solve
 from ofc_mj.plotting import ENGINE_LABEL, engine_note, engines_label, new_figure
 from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
@@ -311,36 +311,31 @@ def fly(plant, x, n_steps: int, *, nthread: int | None = None) -> np.ndarray:
         return out
     mjm = plant.model
     zero = np.zeros((N, mjm.nu))
-    with plants.act_dyn_callback_uninstalled():
-        foreign = mujoco.get_mjcb_act_dyn()
-        mujoco.set_mjcb_act_dyn(None)
-        try:
-            batch = mujoco.batch.Batch(mjm, N, nthread or 0)
-            qpos, qvel, act = batch.bind("qpos"), batch.bind("qvel"), batch.bind("act")
-            ctrl = batch.bind("ctrl")
-            warn = batch.warning[:, :, 1]
-            qpos[:], qvel[:], act[:] = x[:, :nv], x[:, nv : 2 * nv], x[:, 2 * nv :]
-            ctrl[:] = 0.0
-            for k in range(n_steps):
-                act_t = act.copy()
-                try:
-                    batch.step()
-                except mujoco.batch.SimulationError as exc:
-                    raise RuntimeError(
-                        f"fly: MuJoCo error in trial(s) {list(exc.ids)} at step {k + 1}: {exc}"
-                    ) from None
-                if warn.any() or batch.status.any():
-                    bad = np.nonzero(warn.any(axis=1) | (batch.status != 0))[0]
-                    raise RuntimeError(
-                        f"fly: MuJoCo warning in trial {int(bad[0])} ({bad.size} trials) "
-                        f"at step {k + 1}"
-                    )
-                act[:] = plants.advance_activations(mjm, act_t, zero)
-                out[:, k + 1, :nv] = qpos
-                out[:, k + 1, nv : 2 * nv] = qvel
-                out[:, k + 1, 2 * nv :] = act
-        finally:
-            mujoco.set_mjcb_act_dyn(foreign)
+    with physics.no_python_act_dyn():
+        batch = mujoco.batch.Batch(mjm, N, nthread or 0)
+        qpos, qvel, act = batch.bind("qpos"), batch.bind("qvel"), batch.bind("act")
+        ctrl = batch.bind("ctrl")
+        warn = batch.warning[:, :, 1]
+        qpos[:], qvel[:], act[:] = x[:, :nv], x[:, nv : 2 * nv], x[:, 2 * nv :]
+        ctrl[:] = 0.0
+        for k in range(n_steps):
+            act_t = act.copy()
+            try:
+                batch.step()
+            except mujoco.batch.SimulationError as exc:
+                raise RuntimeError(
+                    f"fly: MuJoCo error in trial(s) {list(exc.ids)} at step {k + 1}: {exc}"
+                ) from None
+            if warn.any() or batch.status.any():
+                bad = np.nonzero(warn.any(axis=1) | (batch.status != 0))[0]
+                raise RuntimeError(
+                    f"fly: MuJoCo warning in trial {int(bad[0])} ({bad.size} trials) "
+                    f"at step {k + 1}"
+                )
+            act[:] = plants.advance_activations(mjm, act_t, zero)
+            out[:, k + 1, :nv] = qpos
+            out[:, k + 1, nv : 2 * nv] = qvel
+            out[:, k + 1, 2 * nv :] = act
     return out
 
 

@@ -37,6 +37,8 @@ class Evaluation:
       task_cost: ``E sum_t x_t' Q_t x_t``.
       effort_cost: ``E sum_t u_t' R_t u_t``.
       cost: their sum, the expected total cost.
+      task_cost_per_step: (T,) ``E x_t' Q_t x_t``.
+      effort_cost_per_step: (T-1,) ``E u_t' R_t u_t``.
     """
 
     x_mean: np.ndarray
@@ -44,6 +46,13 @@ class Evaluation:
     task_cost: float
     effort_cost: float
     cost: float
+    task_cost_per_step: np.ndarray
+    effort_cost_per_step: np.ndarray
+
+    def window_cost(self, start: int) -> float:
+        """Expected cost of the steps ``t >= start`` (0-based): states and controls."""
+        return float(self.task_cost_per_step[start:].sum()
+                     + self.effort_cost_per_step[start:].sum())
 
 
 def evaluate(problem: Problem, L, K) -> Evaluation:
@@ -92,17 +101,18 @@ def evaluate(problem: Problem, L, K) -> Evaluation:
     V[xs, xs] = problem.S1
     x_mean = np.empty((T, n))
     x_cov = np.empty((T, n, n))
-    task = effort = 0.0
+    task_t = np.zeros(T)
+    effort_t = np.zeros(T - 1)
     for t in range(T):
         mx, mh = mean[xs], mean[hs]
         Zxx = V[xs, xs] + np.outer(mx, mx)
         x_mean[t], x_cov[t] = mx, V[xs, xs]
-        task += float(np.sum(Q[t] * Zxx))
+        task_t[t] = float(np.sum(Q[t] * Zxx))
         if t == T - 1:
             break
         Zhh = V[hs, hs] + np.outer(mh, mh)
         LRL = L[t].T @ R[t] @ L[t]
-        effort += float(np.sum(LRL * Zhh))
+        effort_t[t] = float(np.sum(LRL * Zhh))
         BL = B[t] @ L[t]
         KH = K[t] @ H[t]
         F = np.block([[A[t], -BL], [KH, A[t] - BL - KH]])
@@ -122,6 +132,8 @@ def evaluate(problem: Problem, L, K) -> Evaluation:
                 f"evaluate: the moments overflowed at step t={t + 2} (the closed loop "
                 "diverges)"
             )
+    task, effort = float(task_t.sum()), float(effort_t.sum())
     return Evaluation(
-        x_mean=x_mean, x_cov=x_cov, task_cost=task, effort_cost=effort, cost=task + effort
+        x_mean=x_mean, x_cov=x_cov, task_cost=task, effort_cost=effort, cost=task + effort,
+        task_cost_per_step=task_t, effort_cost_per_step=effort_t,
     )

@@ -39,3 +39,16 @@ def test_evaluate_rejects_bad_gains():
         evaluate(tp.problem, np.zeros((T, m, n)), np.zeros((T - 1, n, p)))
     with pytest.raises(ValueError, match="K must have shape"):
         evaluate(tp.problem, np.zeros((T - 1, m, n)), np.zeros((T - 1, n, p + 1)))
+
+
+def test_per_step_costs_sum_to_the_totals_and_window_costs():
+    tp = sim7.build_task(sim7.Config(), 2)
+    sol = solve(tp.problem)
+    ev = evaluate(tp.problem, sol.L, sol.K)
+    assert ev.task_cost_per_step.shape == (tp.problem.T,)
+    assert ev.effort_cost_per_step.shape == (tp.problem.T - 1,)
+    assert ev.window_cost(0) == pytest.approx(ev.cost, rel=1e-12)
+    # a later window drops exactly the earlier steps' terms
+    k = 40
+    dropped = ev.task_cost_per_step[:k].sum() + ev.effort_cost_per_step[:k].sum()
+    assert ev.window_cost(k) == pytest.approx(ev.cost - dropped, rel=1e-12)

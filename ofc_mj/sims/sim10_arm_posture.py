@@ -100,6 +100,7 @@ import numpy as np
 
 from ofc_mj import plotting, tasks
 from ofc_mj.controller import solve
+from ofc_mj.evaluate import evaluate
 from ofc_mj.executors import Piece, piece_seed, run_pieces
 from ofc_mj.problem import Problem
 from ofc_mj.sims import common
@@ -490,44 +491,16 @@ def _s1_term(problem: Problem, start: int) -> float:
 
 
 def expected_cost_lqg(problem: Problem, L, K, *, start: int = 0) -> float:
-    """Exact expected window cost of ``u = -L_k xhat_k`` with the filter ``K_k`` (linear model).
+    """Exact expected window cost (steps ``>= start``) of ``u = -L_k xhat_k`` with filter ``K_k``.
 
-    State ``z = [x; xhat]`` (``L``, ``K`` as (T-1, ...) stacks or single matrices);
-    with ``start = 0`` and a Solution's gains this is the solver's expected cost.
+    ``L``, ``K`` as (T-1, ...) stacks or single (stationary) matrices; with
+    ``start = 0`` and a Solution's gains this is the solver's expected cost
+    (:func:`ofc_mj.evaluate.evaluate`).
     """
     n, m, T = problem.n, problem.m, problem.T
     L = np.broadcast_to(np.asarray(L, dtype=float), (T - 1, m, n))
     K = np.broadcast_to(np.asarray(K, dtype=float), (T - 1, n, problem.p))
-    A, B, H = problem.A, problem.B, problem.H
-    if problem.D.shape[0] or problem.E0.shape[1]:
-        raise ValueError("expected_cost_lqg supports problems without D and E0 noise")
-    F, Fi, W = [], [], []
-    q, k0 = problem.D0.shape[1], problem.C0.shape[1]
-    for k in range(T - 1):
-        BL = B[k] @ L[k]
-        KH = K[k] @ H[k]
-        Fk = np.block([[A[k], -BL], [KH, A[k] - BL - KH]])
-        F.append(Fk)
-        blocks = []
-        for Ci in problem.C:
-            Z = np.zeros((2 * n, 2 * n))
-            Z[:n, n:] = -B[k] @ Ci @ L[k]
-            blocks.append(Z)
-        Fi.append(blocks)
-        Wk = np.zeros((2 * n, q + k0))
-        Wk[n:, :q] = K[k] @ problem.D0
-        Wk[:n, q:] = problem.C0
-        W.append(Wk)
-    z1 = np.concatenate([problem.x1, problem.x1])
-
-    def weights(k):
-        Wz = np.zeros((2 * n, 2 * n))
-        Wz[:n, :n] = problem.Q[k]
-        if k < T - 1:
-            Wz[n:, n:] = L[k].T @ problem.R[k] @ L[k]
-        return Wz
-
-    return _moment_cost(F, Fi, W, z1, weights, start) + _s1_term(problem, start)
+    return evaluate(problem, L, K).window_cost(start)
 
 
 def lqg_sensor_gains(task_problem: tasks.TaskProblem, L, K) -> tuple[np.ndarray, np.ndarray]:

@@ -21,6 +21,9 @@ plant replaced by MuJoCo and ``H x`` by the sensors, driven by the same
 whose dynamics are affine and whose linear model comes from finite differences,
 both engines give the same trajectories to finite-difference accuracy.
 The constant and target entries are propagated unchanged (as ``A`` does).
+The problem's ``A``, ``B``, ``H`` enter only the estimator (the plant is
+MuJoCo's), so a controller with an internal state of its own can be run by
+giving it as the estimator of a problem (Sim 10's static sensory law does).
 
 Batching.  All trials advance together in one :class:`mujoco.batch.Batch`
 (C threads; results do not depend on the thread count); the estimator is

@@ -279,11 +279,19 @@ def _cmd_run(args) -> int:
         print(f"{len(names) - len(failed)}/{len(names)} simulations written to {out} "
               f"in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     if args.names == ["all"]:
-        from ofc_mj import report
+        # the report shows every simulation and the linear-vs-physics check of every plant
+        from ofc_mj import report, validate
 
+        checked = validate.run(n_trials=20 if args.quick else 100, seed=args.seed,
+                               progress=not args.quiet)
+        validate.write(checked, out)
         path = report.write(out)
         if not args.quiet:
             print(f"report -> {path}", file=sys.stderr)
+        if not checked["passed"]:
+            print("ofc-mj run: linear model and physics disagree:\n"
+                  + validate.format_table(checked), file=sys.stderr)
+            return 1
     return 1 if failed else 0
 
 

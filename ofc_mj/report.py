@@ -392,12 +392,16 @@ def _validation(root: Path) -> str:
             )
     rows.append("</table>")
     passed = bool(rep.get("passed"))
+    figs = ""
+    if (root / "validation").is_dir():
+        figs = "<h3>Mean paths and variance profiles, both engines</h3>" + _figures(
+            root / "validation")
     return (
         '<section id="validation"><h2>Validation: linear model vs MuJoCo</h2>'
         f"<p>relative tolerance {_e(format_value(rep.get('rel_tol')))}, seed "
         f"{_e(rep.get('seed'))}: <span class=\"{'yes' if passed else 'no'}\">"
         f"{'all passed' if passed else 'NOT all passed'}</span></p>" + "\n".join(rows)
-        + "</section>"
+        + figs + "</section>"
     )
 
 

@@ -6,7 +6,8 @@ solved, and run in both engines with common random numbers
 (:func:`ofc_mj.physics.compare`).  The plants are linear, so the per-trial
 state trajectories must agree to :data:`REL_TOL` relative (relative to the
 largest magnitude of each state component over the run); the report gives
-the largest deviation and where it occurs.
+the largest deviation and where it occurs, and a figure per plant overlays
+the two engines' mean paths and variance profiles.
 
 For ``point_mass_2d`` with a first-order filter the linearised ``A``, ``B``
 are also checked against the notes' hand-written matrices (section 2).  The
@@ -31,7 +32,7 @@ import numpy as np
 
 from ofc_mj.sims.common import ARM, POINT_MASS, Setting, load_linear_plant
 
-__all__ = ["CASES", "REL_TOL", "Case", "format_table", "notes_point_mass", "run", "write"]
+__all__ = ["CASES", "REL_TOL", "Case", "format_table", "notes_point_mass", "plot", "run", "write"]
 
 #: Largest relative state deviation between the engines that passes.
 REL_TOL = 1e-6
@@ -147,7 +148,54 @@ def _ab_check() -> dict:
     }
 
 
-def run_case(case: Case, *, n_trials: int = 20, seed: int = 0) -> dict:
+def _profiles(tp, plant, cmp) -> dict:
+    """Mean and variance over trials, per step, of the plant's positions in both engines."""
+    names = [tp.state_names[i] for i in plant.position_index]
+    rows = np.asarray(plant.position_index)
+    out = {"t_s": (np.arange(cmp.horizon) * plant.dt).tolist(), "names": names}
+    for engine, traj in (("linear", cmp.linear), ("mujoco", cmp.physics)):
+        x = tp.plant_states(traj.x)
+        pos = x[:, :, rows]
+        if plant.endpoint is not None:  # the arm: its end-effector height too
+            pos = np.concatenate([pos, (x @ np.asarray(plant.endpoint))[:, :, None]], axis=2)
+        out[f"mean_{engine}"] = pos.mean(axis=0).T.tolist()
+        out[f"var_{engine}"] = pos.var(axis=0, ddof=1).T.tolist()
+    if plant.endpoint is not None:
+        out["names"] = [*names, "end-effector"]
+    return out
+
+
+def plot(report: dict) -> dict:
+    """``{slug: Figure}``: per plant, mean positions and their variance over time, both engines."""
+    from ofc_mj.plotting import engine_note, new_figure
+
+    figs = {}
+    for e in report["plants"]:
+        prof = e.get("profiles")
+        if not prof:
+            continue
+        t = np.asarray(prof["t_s"])
+        fig, (ax_m, ax_v) = new_figure(1, 2, figsize=(9, 3.4))
+        for k, name in enumerate(prof["names"]):
+            color = f"C{k % 8}"
+            for engine, ls, lw in (("linear", "-", 2.2), ("mujoco", "--", 1.2)):
+                label = f"{name} ({'linear' if engine == 'linear' else 'MuJoCo'})"
+                ax_m.plot(t, prof[f"mean_{engine}"][k], ls=ls, lw=lw, color=color, label=label)
+                ax_v.plot(t, 1e4 * np.asarray(prof[f"var_{engine}"][k]), ls=ls, lw=lw,
+                          color=color)
+        ax_m.set(xlabel="time (s)", ylabel="mean position (m)",
+                 title=f"{e['plant']}: mean paths")
+        ax_v.set(xlabel="time (s)", ylabel="variance (cm$^2$)",
+                 title=f"variance over {e['n_trials']} trials")
+        ax_m.legend(fontsize=6, ncol=2)
+        engine_note(fig, "linear model (solid) vs MuJoCo physics (dashed), same noise draws",
+                    extra=f"max rel state deviation {e['max_rel_state_deviation']:.1e}")
+        slug = "".join(ch if ch.isalnum() else "_" for ch in e["plant"]).strip("_")
+        figs[f"validation_{slug}"] = fig
+    return figs
+
+
+def run_case(case: Case, *, n_trials: int = 100, seed: int = 0) -> dict:
     """Validate one plant; returns its ``validation.json`` entry."""
     from ofc_mj import physics, solve, tasks
 
@@ -173,13 +221,14 @@ def run_case(case: Case, *, n_trials: int = 20, seed: int = 0) -> dict:
         "rel_tol": REL_TOL,
         "passed": bool(cmp.max_rel_state_deviation < REL_TOL),
     }
+    entry["profiles"] = _profiles(tp, plant, cmp)
     if case.plant == "point_mass_2d" and dict(case.params).get("filter_order") == 1:
         entry["ab_check"] = _ab_check()
         entry["passed"] = entry["passed"] and entry["ab_check"]["passed"]
     return entry
 
 
-def run(*, n_trials: int = 20, seed: int = 0, cases=CASES, progress: bool = False) -> dict:
+def run(*, n_trials: int = 100, seed: int = 0, cases=CASES, progress: bool = False) -> dict:
     """Validate every plant of ``cases``; returns the ``validation.json`` content."""
     if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
         raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
@@ -200,10 +249,35 @@ def run(*, n_trials: int = 20, seed: int = 0, cases=CASES, progress: bool = Fals
     }
 
 
-def write(report: dict, out: Path) -> Path:
-    """Write ``out/validation.json`` (via a temporary file renamed into place)."""
+def write(report: dict, out: Path, *, figures: bool = True) -> Path:
+    """Write ``out/validation.json`` and the figures into ``out/validation/``.
+
+    Both via temporary names renamed into place; returns the JSON's path.
+    """
+    import shutil
+    import tempfile
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if figures:
+        import matplotlib.pyplot as plt
+
+        from ofc_mj.plotting import style
+
+        tmpdir = Path(tempfile.mkdtemp(dir=out, prefix=".validation.partial-"))
+        try:
+            with style():
+                for name, fig in plot(report).items():
+                    for ext in ("png", "svg"):
+                        fig.savefig(tmpdir / f"{name}.{ext}", dpi=110)
+                    plt.close(fig)
+            final = out / "validation"
+            if final.exists():
+                shutil.rmtree(final)
+            tmpdir.rename(final)
+        except BaseException:
+            shutil.rmtree(tmpdir, ignore_errors=True)
+            raise
     path = out / "validation.json"
     tmp = out / ".validation.json.partial"
     tmp.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n", encoding="utf-8")

@@ -46,3 +46,19 @@ def test_report_is_written_as_json(tmp_path):
 def test_bad_trial_count_is_rejected():
     with pytest.raises(ValueError, match="n_trials must be a positive integer"):
         validate.run(n_trials=0)
+
+
+def test_figures_overlay_both_engines_and_reach_the_report(tmp_path):
+    from ofc_mj import report
+
+    rep = validate.run(n_trials=3, cases=(validate.CASES[0], validate.CASES[-1]))
+    validate.write(rep, tmp_path)
+    pngs = sorted(p.name for p in (tmp_path / "validation").glob("*.png"))
+    assert pngs == ["validation_point_mass_2d_filter_order_1.png",
+                    "validation_telescopic_arm_M_10.png"]
+    prof = rep["plants"][1]["profiles"]
+    assert prof["names"][-1] == "end-effector" and len(prof["mean_mujoco"]) == 11
+    # common random numbers: the two engines' profiles agree to the state tolerance
+    np.testing.assert_allclose(prof["mean_mujoco"], prof["mean_linear"], rtol=1e-6)
+    html = report.build_html(tmp_path)
+    assert "Mean paths and variance profiles" in html and html.count("data:image/png") == 2

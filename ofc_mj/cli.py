@@ -260,13 +260,10 @@ def _cmd_run(args) -> int:
             # several: each simulation is a piece (results do not depend on where it ran)
             pieces = [Piece(n, run_sim, (n, configs[n], args.seed, args.engine, args.quick))
                       for n in names]
-            try:
-                results = run_pieces(pieces, executor=executor)
+            try:  # each simulation is written as soon as it finishes
+                run_pieces(pieces, executor=executor, on_done=write)
             except PieceError as exc:
-                results = exc.results
                 failed.update({n: RuntimeError(msg) for n, msg in exc.failures.items()})
-            for name, result in results.items():
-                write(name, result)
     finally:
         executor_cm.__exit__(None, None, None)
         if progress is not None:

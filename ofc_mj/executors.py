@@ -143,6 +143,7 @@ def run_pieces(
     *,
     executor: cf.Executor | None = None,
     progress: Callable[[str], None] | None = None,
+    on_done: Callable[[str, Any], None] | None = None,
 ) -> dict[str, Any]:
     """Run ``pieces``; return ``{name: result}`` in the order of ``pieces``.
 
@@ -150,6 +151,8 @@ def run_pieces(
       pieces: the pieces (names unique).
       executor: where to run them (None: here, in order).
       progress: called with a piece's name when it finishes.
+      on_done: called with ``(name, result)`` as each piece succeeds (in
+        completion order), e.g. to write results while the others run.
 
     Raises:
       PieceError: naming every piece that raised or whose worker died; it
@@ -167,6 +170,9 @@ def run_pieces(
                 results[piece.name] = piece()
             except Exception:
                 failures[piece.name] = traceback.format_exc()
+            else:
+                if on_done is not None:
+                    on_done(piece.name, results[piece.name])
             if progress is not None:
                 progress(piece.name)
     else:
@@ -178,6 +184,9 @@ def run_pieces(
             except Exception as exc:  # the piece raised, or its worker died
                 text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
                 failures[name] = f"{type(exc).__name__}: {exc}\n{text}"
+            else:
+                if on_done is not None:
+                    on_done(name, results[name])
             if progress is not None:
                 progress(name)
     ordered = {n: results[n] for n in names if n in results}

@@ -119,3 +119,12 @@ def test_executor_type_is_a_real_pool():
         assert isinstance(pool, cf.ProcessPoolExecutor)
     with make_executor(workers=1) as none:
         assert none is None
+
+
+def test_on_done_sees_each_success_once():
+    seen = []
+    pieces = [Piece("a", _square, (2,)), Piece("bad", math.sqrt, (-1,)), Piece("c", _square, (3,))]
+    with make_executor(workers=2) as pool:
+        with pytest.raises(PieceError):
+            run_pieces(pieces, executor=pool, on_done=lambda n, r: seen.append((n, r)))
+    assert sorted(seen) == [("a", 4), ("c", 9)]

@@ -177,18 +177,19 @@ def plot(report: dict) -> dict:
         t = np.asarray(prof["t_s"])
         fig, (ax_m, ax_v) = new_figure(1, 2, figsize=(9, 3.4))
         for k, name in enumerate(prof["names"]):
-            color = f"C{k % 8}"
-            for engine, ls, lw in (("linear", "-", 2.2), ("mujoco", "--", 1.2)):
-                label = f"{name} ({'linear' if engine == 'linear' else 'MuJoCo'})"
-                ax_m.plot(t, prof[f"mean_{engine}"][k], ls=ls, lw=lw, color=color, label=label)
-                ax_v.plot(t, 1e4 * np.asarray(prof[f"var_{engine}"][k]), ls=ls, lw=lw,
-                          color=color)
+            # linear: wide coloured lines; MuJoCo: thin dashed black on top (they coincide)
+            for engine, style in (("linear", dict(ls="-", lw=2.6, color=f"C{k % 8}")),
+                                  ("mujoco", dict(ls="--", lw=0.9, color="k"))):
+                label = f"{name} (linear)" if engine == "linear" else (
+                    "MuJoCo" if k == 0 else None)
+                ax_m.plot(t, prof[f"mean_{engine}"][k], label=label, **style)
+                ax_v.plot(t, 1e4 * np.asarray(prof[f"var_{engine}"][k]), **style)
         ax_m.set(xlabel="time (s)", ylabel="mean position (m)",
                  title=f"{e['plant']}: mean paths")
         ax_v.set(xlabel="time (s)", ylabel="variance (cm$^2$)",
                  title=f"variance over {e['n_trials']} trials")
         ax_m.legend(fontsize=6, ncol=2)
-        engine_note(fig, "linear model (solid) vs MuJoCo physics (dashed), same noise draws",
+        engine_note(fig, "linear model (colour) vs MuJoCo (dashed black), same noise draws",
                     extra=f"max rel state deviation {e['max_rel_state_deviation']:.1e}")
         slug = "".join(ch if ch.isalnum() else "_" for ch in e["plant"]).strip("_")
         figs[f"validation_{slug}"] = fig

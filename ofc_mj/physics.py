@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import operator
 import os
 
 import mujoco
@@ -68,6 +67,7 @@ from ofc_mj.simulate import (
     Noise,
     Trajectories,
     check_gains,
+    check_n_trials,
     draw_noise,
     initial_states,
     simulate,
@@ -108,23 +108,11 @@ class PhysicsError(RuntimeError):
         )
 
 
-def _check_n_trials(n_trials) -> int:
-    if isinstance(n_trials, bool | np.bool_):
-        raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
-    try:
-        N = operator.index(n_trials)
-    except TypeError:
-        raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}") from None
-    if N < 1:
-        raise ValueError(f"n_trials must be a positive integer (>= 1), got {N}")
-    return N
-
-
 def _resolve_noise(problem: Problem, n_trials, rng, noise) -> Noise:
     if noise is None:
         if n_trials is None:
             raise ValueError("pass either n_trials (with rng) or noise")
-        N = _check_n_trials(n_trials)
+        N = check_n_trials(n_trials)
         if rng is None:
             raise ValueError("rng is required with n_trials: pass a numpy Generator or a seed")
         return draw_noise(problem, N, rng)
@@ -132,7 +120,7 @@ def _resolve_noise(problem: Problem, n_trials, rng, noise) -> Noise:
         raise ValueError("pass either noise, or n_trials with rng, not both")
     if not isinstance(noise, Noise):
         raise ValueError(f"noise must be a Noise, got {type(noise).__name__}")
-    if n_trials is not None and _check_n_trials(n_trials) != noise.n_trials:
+    if n_trials is not None and check_n_trials(n_trials) != noise.n_trials:
         raise ValueError(
             f"n_trials = {n_trials} disagrees with noise, which has {noise.n_trials} trials"
         )
@@ -471,12 +459,12 @@ def compare(
         raise ValueError(f"task_problem must be a TaskProblem, got {type(task_problem).__name__}")
     prob = task_problem.problem
     L, K = check_gains(prob, solution)
-    N = _check_n_trials(n_trials)
+    N = check_n_trials(n_trials)
     if rng is None:
         raise ValueError("rng is required: pass a numpy Generator or an integer seed")
     T = prob.T
     if horizon is not None:
-        h = _check_n_trials(horizon)
+        h = check_n_trials(horizon)
         if not 2 <= h <= T:
             raise ValueError(f"horizon must be in 2..T = 2..{T}, got {horizon}")
     else:

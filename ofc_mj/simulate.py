@@ -75,7 +75,7 @@ def _noise_shapes(problem: Problem, n_trials: int) -> dict[str, tuple[int, ...]]
     }
 
 
-def _check_n_trials(n_trials) -> int:
+def check_n_trials(n_trials) -> int:
     if isinstance(n_trials, bool | np.bool_):
         raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
     try:
@@ -165,7 +165,7 @@ class Noise:
     @classmethod
     def zeros(cls, problem: Problem, n_trials: int = 1) -> Noise:
         """All-zero draws: every trial is the noise-free trajectory from ``x1``."""
-        N = _check_n_trials(n_trials)
+        N = check_n_trials(n_trials)
         return cls(**{k: np.zeros(s) for k, s in _noise_shapes(problem, N).items()})
 
     def validate(self, problem: Problem) -> None:
@@ -204,7 +204,7 @@ def draw_noise(problem: Problem, n_trials: int, rng) -> Noise:
     """
     if not isinstance(problem, Problem):
         raise TypeError(f"problem must be a Problem, got {type(problem).__name__}")
-    N = _check_n_trials(n_trials)
+    N = check_n_trials(n_trials)
     if rng is None:
         raise ValueError("rng is required: pass a numpy Generator or an integer seed")
     rng = np.random.default_rng(rng)
@@ -427,7 +427,7 @@ def simulate(problem: Problem, solution, *, n_trials=None, rng=None, noise=None)
     if noise is None:
         if n_trials is None:
             raise ValueError("pass either n_trials (with rng) or noise")
-        N = _check_n_trials(n_trials)
+        N = check_n_trials(n_trials)
         if rng is None:
             raise ValueError(
                 "rng is required with n_trials: pass a numpy Generator or an integer seed"

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
+import numbers
 import time
 from collections.abc import Iterable
 
@@ -23,6 +25,8 @@ from ofc_mj.simulate import Trajectories, draw_noise, simulate
 
 __all__ = [
     "ARM",
+    "check_int",
+    "check_real",
     "POINT_MASS",
     "Setting",
     "Timer",
@@ -124,3 +128,19 @@ def finite_or_raise(name: str, values: Iterable[float]) -> None:
     vals = np.asarray(list(values), dtype=float)
     if not np.all(np.isfinite(vals)):
         raise FloatingPointError(f"metric {name} is not finite: {vals}")
+
+
+def check_int(name: str, value, low: int) -> int:
+    """A Config field that must be an integer >= ``low`` (bools refused)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def check_real(name: str, value, *, positive: bool = False) -> float:
+    """A Config field that must be a finite real number (``> 0`` if ``positive``)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite real number, got {value!r}")
+    if positive and value <= 0:
+        raise ValueError(f"{name} must be > 0, got {value}")
+    return float(value)

@@ -93,7 +93,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 import time
 
 import numpy as np
@@ -105,6 +104,7 @@ from ofc_mj.executors import Piece, piece_seed, run_pieces
 from ofc_mj.problem import Problem
 from ofc_mj.sims import common
 from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
+from ofc_mj.sims.common import check_int, check_real
 from ofc_mj.simulate import draw_noise, initial_states, simulate
 
 __all__ = [
@@ -129,20 +129,6 @@ DESCRIPTION = (
     "Telescopic arm (M=2) posture: stationary sensory-feedback law learned by Nelder-Mead "
     "vs the LQG optimum"
 )
-
-
-def _check_int(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    return int(value)
-
-
-def _check_real(name: str, value, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}")
-    if positive and value <= 0:
-        raise ValueError(f"{name} must be > 0, got {value}")
-    return float(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -179,16 +165,16 @@ class Config:
     n_traces: int = 20
 
     def __post_init__(self):
-        _check_int("n_trials", self.n_trials, 2)
-        _check_int("max_evaluations", self.max_evaluations, 1)
-        _check_int("n_seeds", self.n_seeds, 1)
-        _check_int("eval_trials", self.eval_trials, 2)
-        _check_int("M", self.M, 2)
-        _check_int("n_traces", self.n_traces, 0)
+        check_int("n_trials", self.n_trials, 2)
+        check_int("max_evaluations", self.max_evaluations, 1)
+        check_int("n_seeds", self.n_seeds, 1)
+        check_int("eval_trials", self.eval_trials, 2)
+        check_int("M", self.M, 2)
+        check_int("n_traces", self.n_traces, 0)
         for name in ("duration_ms", "discard_ms", "target_m", "simplex_step"):
-            object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
+            object.__setattr__(self, name, check_real(name, getattr(self, name), positive=True))
         for name in ("sigma_u", "sigma_s"):
-            v = _check_real(name, getattr(self, name))
+            v = check_real(name, getattr(self, name))
             if v < 0:
                 raise ValueError(f"{name} must be >= 0, got {v}")
             object.__setattr__(self, name, v)
@@ -198,7 +184,7 @@ class Config:
             raise ValueError(
                 f"discard_ms must leave at least 2 steps of the {T}-step trial, got {k} discarded"
             )
-        lh = _check_int("long_horizon", self.long_horizon, 4)
+        lh = check_int("long_horizon", self.long_horizon, 4)
         if lh < 2 * T:
             raise ValueError(
                 f"long_horizon must be >= 2 * {T} (the middle must be far from both ends), "
@@ -232,7 +218,7 @@ def build_task(config: Config, horizon: int | None = None) -> tasks.TaskProblem:
     s = common.ARM
     plant, model = common.load_linear_plant("telescopic_arm", M=config.M)
     T0 = config.horizon
-    T = T0 if horizon is None else _check_int("horizon", horizon, 2)
+    T = T0 if horizon is None else check_int("horizon", horizon, 2)
     steps = np.arange(1, T + 1)
     task = tasks.Task(
         T, tasks.track(tasks.endpoint, plant, steps, np.full(T, config.target_m)),

@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 
 import numpy as np
 
@@ -63,6 +62,7 @@ from ofc_mj import plotting, tasks
 from ofc_mj.controller import solve
 from ofc_mj.sims import common
 from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
+from ofc_mj.sims.common import check_int, check_real
 
 __all__ = ["DESCRIPTION", "NAME", "Config", "plot", "run"]
 
@@ -71,18 +71,6 @@ DESCRIPTION = "Redundant reach to a line at -20 deg: endpoint variability along 
 
 #: The claim's threshold on std(along) / std(across) (the issue's statement of the claim).
 RATIO_THRESHOLD = 2.0
-
-
-def _check_int(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    return int(value)
-
-
-def _check_real(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}")
-    return float(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,14 +92,14 @@ class Config:
     n_plotted: int = 40
 
     def __post_init__(self):
-        _check_int("n_trials", self.n_trials, 2)
-        _check_int("horizon", self.horizon, 2)
-        _check_int("n_plotted", self.n_plotted, 0)
+        check_int("n_trials", self.n_trials, 2)
+        check_int("horizon", self.horizon, 2)
+        check_int("n_plotted", self.n_plotted, 0)
         start = tuple(self.start)
         if len(start) != 2:
             raise ValueError(f"start must have shape (2,) (x, y in m), got {len(start)} entries")
-        object.__setattr__(self, "start", tuple(_check_real("start", v) for v in start))
-        angle = _check_real("angle_deg", self.angle_deg)
+        object.__setattr__(self, "start", tuple(check_real("start", v) for v in start))
+        angle = check_real("angle_deg", self.angle_deg)
         if abs(math.cos(math.radians(angle))) < 1e-9:
             raise ValueError(f"angle_deg must not be vertical (tan undefined), got {angle}")
         object.__setattr__(self, "angle_deg", angle)

@@ -61,6 +61,7 @@ from ofc_mj import plotting, tasks
 from ofc_mj.controller import solve
 from ofc_mj.sims import common
 from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
+from ofc_mj.sims.common import check_int
 
 __all__ = ["DESCRIPTION", "NAME", "Config", "plot", "run"]
 
@@ -69,12 +70,6 @@ DESCRIPTION = "Two 1D masses that must end together: the difference is controlle
 
 #: The claim's bound on the correlation of the final positions (the issue's statement).
 CORR_THRESHOLD = 0.5
-
-
-def _check_int(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    return int(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,9 +89,9 @@ class Config:
     n_plotted: int = 30
 
     def __post_init__(self):
-        _check_int("n_trials", self.n_trials, 3)
-        _check_int("horizon", self.horizon, 2)
-        _check_int("n_plotted", self.n_plotted, 0)
+        check_int("n_trials", self.n_trials, 3)
+        check_int("horizon", self.horizon, 2)
+        check_int("n_plotted", self.n_plotted, 0)
         start = tuple(self.start)
         if len(start) != 2:
             raise ValueError(f"start must have shape (2,) (p1, p2 in m), got {len(start)} entries")

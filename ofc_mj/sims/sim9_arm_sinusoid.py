@@ -113,7 +113,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 import time
 
 import numpy as np
@@ -123,6 +122,7 @@ from ofc_mj.controller import solve
 from ofc_mj.executors import Piece, piece_seed, run_pieces
 from ofc_mj.sims import common
 from ofc_mj.sims.base import Claim, SimResult, check_engine, config_dict
+from ofc_mj.sims.common import check_int, check_real
 from ofc_mj.simulate import Noise, draw_noise, simulate
 
 __all__ = [
@@ -152,20 +152,6 @@ FREQUENCIES_HZ = tuple(round(1.5 + 0.1 * i, 1) for i in range(26))
 ABRUPT_RATIO = 10.0
 #: Engines' labels in figures.
 _STYLE = {"linear": dict(color="C0", ls="-"), "mujoco": dict(color="C1", ls="--")}
-
-
-def _check_int(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    return int(value)
-
-
-def _check_real(name: str, value, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}")
-    if positive and value <= 0:
-        raise ValueError(f"{name} must be > 0, got {value}")
-    return float(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -203,19 +189,19 @@ class Config:
     chunk_trials: int = 250
 
     def __post_init__(self):
-        _check_int("n_trials", self.n_trials, 2)
-        _check_int("M", self.M, 2)
-        T = _check_int("horizon", self.horizon, 2)
-        _check_int("perturb_trials", self.perturb_trials, 2)
-        _check_int("chunk_trials", self.chunk_trials, 1)
-        freqs = tuple(_check_real("frequencies_hz", f, positive=True) for f in self.frequencies_hz)
+        check_int("n_trials", self.n_trials, 2)
+        check_int("M", self.M, 2)
+        T = check_int("horizon", self.horizon, 2)
+        check_int("perturb_trials", self.perturb_trials, 2)
+        check_int("chunk_trials", self.chunk_trials, 1)
+        freqs = tuple(check_real("frequencies_hz", f, positive=True) for f in self.frequencies_hz)
         if len(freqs) < 1 or any(b <= a for a, b in zip(freqs, freqs[1:], strict=False)):
             raise ValueError(f"frequencies_hz must be non-empty and increasing, got {freqs}")
         object.__setattr__(self, "frequencies_hz", freqs)
         for name in ("center_m", "amplitude_m", "perturb_sd", "steady_start_ms",
                      "steady_stop_ms", "perturb_time_ms", "response_window_ms"):
-            object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
-        frac = _check_real("compensation_fraction", self.compensation_fraction, positive=True)
+            object.__setattr__(self, name, check_real(name, getattr(self, name), positive=True))
+        frac = check_real("compensation_fraction", self.compensation_fraction, positive=True)
         if frac >= 1:
             raise ValueError(f"compensation_fraction must be in (0, 1), got {frac}")
         s0, s1 = tasks.step_at(self.steady_start_ms), tasks.step_at(self.steady_stop_ms)
@@ -300,7 +286,7 @@ def perturbation_response(problem, solution, index: int, delta, *, eps=None):
       ``(dx, du)``: (T, n), (T-1, m), or (N, T, n), (N, T-1, m) with ``eps``.
     """
     T, n, m = problem.T, problem.n, problem.m
-    index = _check_int("index", index, 0)
+    index = check_int("index", index, 0)
     if index > T - 2:
         raise ValueError(f"index must be a control index in 0..{T - 2}, got {index}")
     delta = np.asarray(delta, dtype=float)

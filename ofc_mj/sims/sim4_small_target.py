@@ -87,12 +87,7 @@ def _validate(config: Config) -> None:
         raise ValueError(f"config.n_trials must be an integer, got {config.n_trials!r}")
     if config.n_trials < 2:
         raise ValueError(f"config.n_trials must be >= 2 (a variance), got {config.n_trials}")
-    g = np.asarray(config.targets, dtype=float)
-    if g.ndim != 2 or g.shape[1] != 2 or g.shape[0] < 3:
-        raise ValueError(
-            f"config.targets must have shape (K, 2) with K >= 3 (start, via points, end), "
-            f"got {g.shape}"
-        )
+    g = vp.check_targets(config.targets)
     k = g.shape[0] - 2
     if len(config.passage_ms) != k:
         raise ValueError(

@@ -52,6 +52,7 @@ __all__ = [
     "PLANT",
     "SearchResult",
     "arc_length",
+    "check_targets",
     "build",
     "equal_arc_points",
     "modulation_index",
@@ -344,3 +345,14 @@ def modulation_index(profile, grid, window: tuple[float, float] = MIDDLE) -> flo
         raise ValueError(f"grid has {v.size} points in the window {window}; need >= 2")
     return float((v.max() - v.min()) / v.mean())
 
+
+
+def check_targets(targets) -> np.ndarray:
+    """A via-point layout as a (K, 2) array, K >= 3 (start, via points, end), in m."""
+    g = np.asarray(targets, dtype=float)
+    if g.ndim != 2 or g.shape[1] != 2 or g.shape[0] < 3:
+        raise ValueError(
+            f"config.targets must have shape (K, 2) with K >= 3 (start, via points, end), "
+            f"got {g.shape}"
+        )
+    return g

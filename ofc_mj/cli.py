@@ -25,7 +25,10 @@ No traceback reaches the terminal: an unexpected error prints one line too
 
 Independent pieces of work run on a local process pool (``--workers``) or a
 Dask cluster (``--dask``): one simulation's sweep (sim3's passage times, sim7's
-M, sim9's frequencies, sim10's seeds), or each simulation of a multi-name run.
+M, sim9's frequencies, sim10's seeds), or each simulation of a multi-name run,
+whose figures are then drawn where it ran (this process only writes the
+files); ``run all`` checks every plant's linear model against the physics as
+one more piece.
 Every piece carries its own seed, so results do not depend on where it ran.
 A simulation that fails is reported by name (exit status 1) with what
 finished kept in ``DIR/.NAME.failed/``; the others are written as usual.
@@ -234,11 +237,13 @@ def _claims_line(result) -> str:
     return text
 
 
+#: The piece of ``run all`` that checks every plant's linear model against the physics.
+_VALIDATION = "validation"
+
+
 def _cmd_run(args) -> int:
     from ofc_mj import sims
-    from ofc_mj.executors import Piece, PieceError, make_executor, run_pieces
-    from ofc_mj.sims.framework import run_named
-    from ofc_mj.sims.store import write_result
+    from ofc_mj.executors import make_executor
 
     names = _resolve_names(args.names)
     out = _writable_dir(args.out)
@@ -253,30 +258,18 @@ def _cmd_run(args) -> int:
     except BaseException:
         executor_cm.__exit__(None, None, None)
         raise
+    check_plants = args.names == ["all"]  # the report shows the check of every plant too
     progress = None
     if not args.quiet:
         from tqdm import tqdm
 
-        progress = tqdm(total=len(names), unit="sim", file=sys.stderr,
-                        desc="simulations" if len(names) > 1 else names[0])
+        progress = tqdm(total=len(names) + check_plants, unit="piece", file=sys.stderr,
+                        desc=("simulations + plant check" if check_plants
+                              else "simulations" if len(names) > 1 else names[0]))
     t0 = time.perf_counter()
-    failed: dict[str, BaseException] = {}
-
-    def write(name, result):
-        try:
-            folder = write_result(result, out)
-        except Exception as exc:  # e.g. a figure fails: keep the result itself
-            failed[name] = exc
-            _write_failure(out, name, exc, result=result)
-            return
-        if progress is not None:
-            progress.update(1)
-            progress.write(f"{name}: {_claims_line(result)}, {result.runtime_s:.1f} s"
-                           + (f" (+{result.compile_s:.1f} s compiling)"
-                              if result.compile_s > 0.5 else "") + f" -> {folder}")
-
+    run = _Run(out, progress)
     try:
-        if len(names) == 1:
+        if len(names) == 1 and not check_plants:
             # one simulation: its own pieces (sweeps) go to the executor
             name = names[0]
             try:
@@ -285,47 +278,100 @@ def _cmd_run(args) -> int:
             except (TypeError, ValueError) as exc:
                 if not _numerical(exc):
                     raise CLIError(f"ofc-mj run: {name}: {exc}") from None
-                failed[name] = exc
+                run.failed[name] = exc
             except Exception as exc:
-                failed[name] = exc
+                run.failed[name] = exc
             else:
-                write(name, result)
+                run.write(name, result)
         else:
-            # several: each simulation is a piece (results do not depend on where it ran)
-            pieces = [Piece(n, run_named, (n, configs[n], args.seed, args.engine, False))
-                      for n in names]
-            try:  # each simulation is written as soon as it finishes
-                run_pieces(pieces, executor=executor, on_done=write)
-            except PieceError as exc:
-                for n, text in exc.failures.items():
-                    failed[n] = exc.errors.get(n) or RuntimeError(text.strip().splitlines()[-1])
+            _run_pieces(names, configs, args, executor, run, check_plants)
     finally:
         executor_cm.__exit__(None, None, None)
         if progress is not None:
             progress.close()
-    for name, exc in failed.items():
+    for name, exc in run.failed.items():
         folder = out / f".{name}.failed"
-        if not folder.is_dir():
+        if name != _VALIDATION and not folder.is_dir():
             folder = _write_failure(out, name, exc)
-        print(f"ofc-mj run: {_one_line(name, exc)} (kept: {folder})", file=sys.stderr)
+        kept = "" if name == _VALIDATION else f" (kept: {folder})"
+        print(f"ofc-mj run: {_one_line(name, exc)}{kept}", file=sys.stderr)
+    written = len(names) - len(set(run.failed) - {_VALIDATION})
     if not args.quiet:
-        print(f"{len(names) - len(failed)}/{len(names)} simulations written to {out} "
+        print(f"{written}/{len(names)} simulations written to {out} "
               f"in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
-    if args.names == ["all"]:
-        # the report shows every simulation and the linear-vs-physics check of every plant
+    if check_plants:
         from ofc_mj import report, validate
 
-        checked = validate.run(n_trials=20 if args.quick else 100, seed=args.seed,
-                               progress=not args.quiet)
-        validate.write(checked, out)
         path = report.write(out)
         if not args.quiet:
             print(f"report -> {path}", file=sys.stderr)
-        if not checked["passed"]:
+        if run.checked is not None and not run.checked["passed"]:
             print("ofc-mj run: linear model and physics disagree:\n"
-                  + validate.format_table(checked), file=sys.stderr)
+                  + validate.format_table(run.checked), file=sys.stderr)
             return 1
-    return 1 if failed else 0
+    return 1 if run.failed else 0
+
+
+class _Run:
+    """What a run has written and what failed, written as each piece finishes."""
+
+    def __init__(self, out: Path, progress):
+        self.out, self.progress = out, progress
+        self.failed: dict[str, BaseException] = {}
+        self.checked: dict | None = None  # the plant check's report, once written
+
+    def write(self, name: str, value) -> None:
+        """Write a finished piece: a simulation's result (with its figures when they were
+        rendered where it ran) or the plant check."""
+        from ofc_mj.sims.store import Rendered, write_result
+
+        result = None
+        try:
+            if name == _VALIDATION:
+                from ofc_mj import validate
+
+                report, figures = value
+                validate.write(report, self.out, figures=figures)
+                self.checked = report
+                agree = sum(e["passed"] for e in report["plants"])
+                line = (f"plant check: linear model and physics agree for {agree}/"
+                        f"{len(report['plants'])} plants -> {self.out / 'validation.json'}")
+            else:
+                result, figures = ((value.result, value.figures) if isinstance(value, Rendered)
+                                   else (value, None))
+                folder = write_result(result, self.out, figures=figures)
+                line = (f"{name}: {_claims_line(result)}, {result.runtime_s:.1f} s"
+                        + (f" (+{result.compile_s:.1f} s compiling)"
+                           if result.compile_s > 0.5 else "") + f" -> {folder}")
+        except Exception as exc:  # e.g. a figure fails: keep the result itself
+            self.failed[name] = exc
+            if name != _VALIDATION:
+                _write_failure(self.out, name, exc, result=result)
+            return
+        if self.progress is not None:
+            self.progress.update(1)
+            self.progress.write(line)
+
+
+def _run_pieces(names, configs, args, executor, run: _Run, check_plants: bool) -> None:
+    """Several simulations (or one with the plant check): each is a piece (results do not depend on where it ran), its
+    figures rendered where it ran; with ``check_plants`` the plant check is one more."""
+    from ofc_mj.executors import Piece, PieceError, run_pieces
+    from ofc_mj.sims.store import run_and_render
+
+    pieces = [Piece(n, run_and_render, (n, configs[n], args.seed, args.engine, False))
+              for n in names]
+    if check_plants:
+        from ofc_mj import validate
+
+        pieces.insert(0, Piece(_VALIDATION, validate.run_and_render,
+                               kwargs={"n_trials": 20 if args.quick else 100,
+                                       "seed": args.seed}))
+    try:  # each is written as soon as it finishes
+        run_pieces(pieces, executor=executor, on_done=run.write)
+    except PieceError as exc:
+        for n, text in exc.failures.items():
+            run.failed[n] = exc.errors.get(n) or RuntimeError(text.strip().splitlines()[-1])
 
 
 def _numerical(exc: BaseException) -> bool:

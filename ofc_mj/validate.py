@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ofc_mj import validation
 from ofc_mj.sims.common import ARM, POINT_MASS, Setting, load_linear_plant
 from ofc_mj.validate_nonlinear import NONLINEAR_CASES, NonlinearCase, run_nonlinear_case
 
@@ -284,8 +285,7 @@ def run(*, n_trials: int = 100, seed: int = 0, cases=CASES, nonlinear=NONLINEAR_
         progress: bool = False) -> dict:
     """Validate every plant of ``cases`` and every body of ``nonlinear``; returns the
     ``validation.json`` content."""
-    if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
-        raise ValueError(f"n_trials must be a positive integer, got {n_trials!r}")
+    n_trials = validation.integer("n_trials", n_trials, low=1)
     entries = []
     it = [*cases, *nonlinear]
     if progress:
@@ -307,35 +307,41 @@ def run(*, n_trials: int = 100, seed: int = 0, cases=CASES, nonlinear=NONLINEAR_
     }
 
 
-def write(report: dict, out: Path, *, figures: bool = True) -> Path:
+#: Resolution of the validation figures' PNGs.
+FIGURE_DPI = 110
+
+
+def render(report: dict) -> dict[str, bytes]:
+    """The validation figures of ``report``, rendered (``{file name: content}``)."""
+    from ofc_mj.plotting import style
+    from ofc_mj.sims.store import render_figures
+
+    with style():
+        return render_figures(plot(report), dpi=FIGURE_DPI)
+
+
+def run_and_render(*, n_trials: int = 100, seed: int = 0) -> tuple[dict, dict[str, bytes]]:
+    """:func:`run` on every plant and body, and its figures (:func:`render`): an
+    executor piece, so that a run of every simulation validates in a worker."""
+    report = run(n_trials=n_trials, seed=seed)
+    return report, render(report)
+
+
+def write(report: dict, out: Path, *, figures: bool | dict[str, bytes] = True) -> Path:
     """Write ``out/validation.json`` and the figures into ``out/validation/``.
 
-    Both via temporary names renamed into place; returns the JSON's path.
+    ``figures``: True to draw them, False for none, or the rendered figures
+    (:func:`render`).  The folder is put in place atomically
+    (:func:`ofc_mj.sims.store.write_atomically`), the JSON by a rename; returns
+    the JSON's path.
     """
-    import shutil
-    import tempfile
+    from ofc_mj.sims.store import write_atomically, write_files
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    if figures:
-        import matplotlib.pyplot as plt
-
-        from ofc_mj.plotting import style
-
-        tmpdir = Path(tempfile.mkdtemp(dir=out, prefix=".validation.partial-"))
-        try:
-            with style():
-                for name, fig in plot(report).items():
-                    for ext in ("png", "svg"):
-                        fig.savefig(tmpdir / f"{name}.{ext}", dpi=110)
-                    plt.close(fig)
-            final = out / "validation"
-            if final.exists():
-                shutil.rmtree(final)
-            tmpdir.rename(final)
-        except BaseException:
-            shutil.rmtree(tmpdir, ignore_errors=True)
-            raise
+    if figures is not False:
+        files = render(report) if figures is True else figures
+        write_atomically(out, "validation", lambda folder: write_files(files, folder))
     path = out / "validation.json"
     tmp = out / ".validation.json.partial"
     tmp.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n", encoding="utf-8")

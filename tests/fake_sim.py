@@ -41,3 +41,14 @@ def plot(result):
 
 SPEC = SimSpec(name="fake", title="Fake", description="a fake simulation for tests",
                config=Config, science=science, claims=claims, plot=plot)
+
+
+@dataclasses.dataclass(frozen=True)
+class FailingConfig(Config):
+    """The fake simulation whose figures always fail."""
+
+    fail_in_plot: bool = True
+
+
+#: A second fake simulation, whose figures fail (a multi-simulation run's faults).
+FAILING_SPEC = dataclasses.replace(SPEC, name="fake_fails", config=FailingConfig)

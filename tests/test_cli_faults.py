@@ -183,3 +183,48 @@ def test_a_trial_count_that_fits_is_not_probed_at_paper_size():
     t0 = time.monotonic()
     spec.check_memory(spec.config())  # the paper's size: known to fit, no probe runs
     assert time.monotonic() - t0 < 0.5
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_a_figure_failing_in_a_worker_keeps_that_result_and_writes_the_others(
+        tmp_path, fake, monkeypatch, capsys, workers):
+    import fake_sim
+
+    sims.register(fake_sim.FAILING_SPEC)
+    try:
+        argv = ["run", fake, "fake_fails", "--quick", "--quiet", "--workers", workers,
+                "--out", str(tmp_path)]
+        assert cli.main(argv) == 1
+    finally:
+        sims.unregister("fake_fails")
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "fake_fails failed" in err and "plot failed on purpose" in err
+    assert sorted(p.name for p in (tmp_path / fake).iterdir()) == [
+        "data.npz", "hist.png", "hist.svg", "summary.json"]
+    kept = tmp_path / ".fake_fails.failed"
+    assert json.loads((kept / "summary.json").read_text())["config"]["fail_in_plot"] is True
+
+
+def _cheap_check(*, n_trials, seed):
+    """run all's plant check on one plant (a module-level function: a pool's piece)."""
+    from ofc_mj import validate
+
+    report = validate.run(n_trials=2, seed=seed, cases=validate.CASES[:1], nonlinear=())
+    return report, validate.render(report)
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_run_all_checks_the_plants_as_one_more_piece(tmp_path, fake, monkeypatch, capsys,
+                                                     workers):
+    from ofc_mj import validate
+
+    monkeypatch.setattr(sims, "names", lambda: [fake])
+    monkeypatch.setattr(validate, "run_and_render", _cheap_check)
+    assert cli.main(["run", "all", "--quick", "--workers", workers, "--out",
+                     str(tmp_path)]) == 0
+    printed = capsys.readouterr().out  # a line per finished piece, beside the progress bar
+    assert "plant check: linear model and physics agree for 1/1 plants" in printed
+    report = json.loads((tmp_path / "validation.json").read_text())
+    assert [e["passed"] for e in report["plants"]] == [True]
+    assert sorted(p.suffix for p in (tmp_path / "validation").iterdir()) == [".png", ".svg"]
+    assert (tmp_path / "index.html").is_file() and (tmp_path / fake / "hist.png").is_file()

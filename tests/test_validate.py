@@ -44,7 +44,7 @@ def test_report_is_written_as_json(tmp_path):
 
 
 def test_bad_trial_count_is_rejected():
-    with pytest.raises(ValueError, match="n_trials must be a positive integer"):
+    with pytest.raises(ValueError, match="n_trials must be an integer >= 1, got 0"):
         validate.run(n_trials=0)
 
 

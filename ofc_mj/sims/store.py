@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import dataclasses
 import errno
 import os
 import re
@@ -29,12 +30,17 @@ from typing import Any
 from ofc_mj.sims.base import SimResult, load_result, save_result
 
 __all__ = [
+    "Rendered",
     "clean_leftovers",
     "load_result",
     "make_folder",
+    "render_figures",
+    "render_result",
+    "run_and_render",
     "save_figures",
     "save_result",
     "write_atomically",
+    "write_files",
     "write_result",
 ]
 
@@ -44,17 +50,43 @@ FIGURE_FORMATS = ("png", "svg")
 FIGURE_DPI = 120
 
 
-def save_figures(figures: Mapping[str, Any], folder: Path) -> list[str]:
-    """Save every figure as PNG and SVG into ``folder``, close them; the file names."""
+def render_figures(figures: Mapping[str, Any], *, dpi: int = FIGURE_DPI) -> dict[str, bytes]:
+    """Every figure in every :data:`FIGURE_FORMATS`, as ``{file name: content}``; closes them.
+
+    A figure is laid out once (its layout engine runs while the first format is
+    drawn) and its other formats are drawn with that layout: the constrained
+    layout, which measures every text, costs as much as drawing the figure.
+    Plain bytes, so that a worker process can render and the parent write.
+    """
+    import io
+
     import matplotlib.pyplot as plt
 
-    written = []
+    rendered: dict[str, bytes] = {}
     for name, fig in figures.items():
-        for ext in FIGURE_FORMATS:
-            fig.savefig(Path(folder) / f"{name}.{ext}", dpi=FIGURE_DPI)
-            written.append(f"{name}.{ext}")
-        plt.close(fig)
-    return written
+        try:
+            for i, ext in enumerate(FIGURE_FORMATS):
+                buffer = io.BytesIO()
+                fig.savefig(buffer, format=ext, dpi=dpi)
+                rendered[f"{name}.{ext}"] = buffer.getvalue()
+                if i == 0:
+                    fig.set_layout_engine("none")  # keep the layout just computed
+        finally:
+            plt.close(fig)
+    return rendered
+
+
+def write_files(files: Mapping[str, bytes], folder: Path) -> list[str]:
+    """Write ``{file name: content}`` into ``folder``; the file names."""
+    for name, content in files.items():
+        (Path(folder) / name).write_bytes(content)
+    return list(files)
+
+
+def save_figures(figures: Mapping[str, Any], folder: Path, *,
+                 dpi: int = FIGURE_DPI) -> list[str]:
+    """Save every figure as PNG and SVG into ``folder``, close them; the file names."""
+    return write_files(render_figures(figures, dpi=dpi), folder)
 
 
 def _umask() -> int:
@@ -139,15 +171,52 @@ def write_atomically(out: Path, name: str, fill: Callable[[Path], None]) -> Path
     return final
 
 
-def write_result(result: SimResult, out: Path) -> Path:
-    """Write ``out/<result.sim>/`` (summary, data, figures) atomically; the folder."""
-    from ofc_mj import plotting, sims
+def write_result(result: SimResult, out: Path, *,
+                 figures: Mapping[str, bytes] | None = None) -> Path:
+    """Write ``out/<result.sim>/`` (summary, data, figures) atomically; the folder.
 
-    spec = sims.get(result.sim)
+    ``figures``: the figures already rendered (:func:`render_result`'s); default:
+    drawn here from the result.
+    """
 
     def fill(folder: Path) -> None:
         save_result(result, folder)
-        with plotting.style():
-            save_figures(spec.plot(result), folder)
+        write_files(render_result(result) if figures is None else figures, folder)
 
     return write_atomically(Path(out), result.sim, fill)
+
+
+def render_result(result: SimResult) -> dict[str, bytes]:
+    """The simulation's figures of ``result``, rendered (:func:`render_figures`)."""
+    from ofc_mj import plotting, sims
+
+    with plotting.style():
+        return render_figures(sims.get(result.sim).plot(result))
+
+
+@dataclasses.dataclass(frozen=True)
+class Rendered:
+    """A result with its figures rendered where it was computed (:func:`run_and_render`).
+
+    ``figures`` is None when drawing them failed there (``plot_error`` says why):
+    the result itself is kept, and writing it draws them again, reporting the
+    failure where the result is written.
+    """
+
+    result: SimResult
+    figures: dict[str, bytes] | None
+    plot_error: str | None = None
+
+
+def run_and_render(name: str, config: Any, seed: int, engine: str,
+                   check_memory: bool = True) -> Rendered:
+    """Run registered simulation ``name`` and render its figures: an executor piece, so
+    that the figures are drawn in the workers, in parallel, and the parent only writes."""
+    from ofc_mj.sims.framework import run_named
+
+    result = run_named(name, config, seed, engine, check_memory)
+    try:
+        figures = render_result(result)
+    except Exception as exc:  # the result is kept: writing it reports the failure
+        return Rendered(result, None, f"{type(exc).__name__}: {exc}")
+    return Rendered(result, figures)

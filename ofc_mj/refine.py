@@ -185,10 +185,14 @@ class _Moments:
         X1 = np.outer(pr.x1, pr.x1)
         self.Z[0] = np.block([[pr.S1 + X1, X1], [X1, X1]])
         self.P = np.empty_like(self.Z)
+        self.work = kernels.work(n, pr.m, pr.p)
+
+    def _run(self, mode, L, K, gL=None, gK=None) -> float:
+        return kernels.run(self.model, mode, L, K, self.Z, self.P, self.work, gL, gK, RIDGE)
 
     def cost(self, L: np.ndarray, K: np.ndarray) -> float:
         """``J`` of the gains (and their moments into ``Z``)."""
-        return float(kernels.moments(*self.model, L, K, self.Z))
+        return self._run(kernels.MOMENTS, L, K)
 
     def gradient(self, L: np.ndarray, K: np.ndarray) -> tuple[float, float, np.ndarray,
                                                               np.ndarray]:
@@ -198,7 +202,7 @@ class _Moments:
         gL, gK = np.zeros_like(L), np.zeros_like(K)
         dual = np.inf
         if np.isfinite(cost):
-            dual = float(kernels.adjoint(*self.model, L, K, self.Z, self.P, gL, gK, True))
+            dual = self._run(kernels.ADJOINT_GRADIENT, L, K, gL, gK)
         return cost, dual, gL, gK
 
     def checked_gradient(self, L: np.ndarray, K: np.ndarray):
@@ -211,13 +215,13 @@ class _Moments:
         """One sweep of block minimisations in place (``Z`` must belong to the gains for a
         backward sweep, ``P`` for a forward one); the new cost, checked against its other
         form (one more pass; ``inf`` where they disagree beyond :data:`VERIFY_RTOL`)."""
-        cost = float(kernels.sweep(*self.model, L, K, self.Z, self.P, backward, RIDGE))
+        cost = self._run(kernels.SWEEP_BACKWARD if backward else kernels.SWEEP_FORWARD, L, K)
         if not np.isfinite(cost):
             return cost
         if backward:  # the sweep's cost is the adjoint form: the forward one, and Z
             other = self.cost(L, K)
-        else:  # the forward form: the adjoint one (L, K stand in for the unused gradient)
-            other = float(kernels.adjoint(*self.model, L, K, self.Z, self.P, L, K, False))
+        else:  # the forward form: the adjoint one
+            other = self._run(kernels.ADJOINT, L, K)
         return cost if _agree(cost, other) else np.inf
 
     def factors(self) -> tuple[np.ndarray, ...]:

@@ -60,3 +60,15 @@ def quick_result(name: str):
 def sim_result():
     """Loader: ``sim_result(name) -> SimResult`` at quick size, seed 0 (cached per session)."""
     return quick_result
+
+
+# ----------------------------------------------------------------- figures
+def assert_drawn_inside(fig, what: str, tol_in: float = 0.02) -> None:
+    """Everything of ``fig`` lies on its canvas: figures are saved at their own size
+    (no tight bounding box), so a title or legend beyond the canvas would be cut."""
+    fig.canvas.draw()
+    box, page = fig.get_tightbbox(fig.canvas.get_renderer()), fig.bbox_inches
+    over = {"left": -box.x0, "bottom": -box.y0, "right": box.x1 - page.x1,
+            "top": box.y1 - page.y1}
+    cut = {side: round(v, 3) for side, v in over.items() if v > tol_in}
+    assert not cut, f"{what}: drawn beyond the figure by {cut} inches"

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import quick_result
+from conftest import assert_drawn_inside, quick_result
 
 from ofc_mj import sims
 from ofc_mj.sims.base import load_result, save_result
@@ -107,8 +107,9 @@ def test_save_load_plot(name, tmp_path):
 
     figures = sims.get(name).plot(loaded)
     assert figures
-    for fig in figures.values():
+    for key, fig in figures.items():
         assert fig.axes
+        assert_drawn_inside(fig, f"{name}/{key}")
         plt.close(fig)
 
 

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import assert_drawn_inside
 
 from ofc_mj import validate
 
@@ -62,6 +63,8 @@ def test_figures_overlay_both_engines_and_reach_the_report(tmp_path):
     # physical names with units in the legend, one colour per line
     assert prof["labels"][0] == "X1 (m)" and prof["labels"][-1] == "end-effector height (m)"
     figs = validate.plot(rep)
+    for key, f in figs.items():
+        assert_drawn_inside(f, key)
     fig = figs["validation_02_telescopic_arm_M_10"]
     texts = [t.get_text() for ax in fig.axes if ax.get_legend()
              for t in ax.get_legend().get_texts()]

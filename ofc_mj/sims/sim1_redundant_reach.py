@@ -322,7 +322,7 @@ def plot(result: SimResult) -> dict:
         bottom.set_xlim(mean[0] - half, mean[0] + half)
         bottom.set_ylim(mean[1] - half, mean[1] + half)
         title = (
-            f"optimal: SD along {1e3 * m['endpoint_std_along_line_m']:.1f} mm, "
+            f"optimal SD: along {1e3 * m['endpoint_std_along_line_m']:.1f}, "
             f"across {1e3 * m['endpoint_std_across_line_m']:.1f} mm\n"
             f"ratio along/across {m['endpoint_std_ratio_along_across']:.2f}"
         )

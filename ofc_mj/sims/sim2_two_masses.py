@@ -313,7 +313,7 @@ def plot(result: SimResult) -> dict:
             right.scatter(rival[:, 0], rival[:, 1], s=4, color="C2", alpha=0.5, lw=0,
                           label="tracker's final (p1, p2)", zorder=1)
             title = (f"\ntracker: SD p1 {1e3 * tm['final_std_p1_m']:.1f}, p2 "
-                     f"{1e3 * tm['final_std_p2_m']:.1f}, p1 - p2 "
+                     f"{1e3 * tm['final_std_p2_m']:.1f} mm,\np1 - p2 "
                      f"{1e3 * tm['final_std_difference_m']:.1f} mm; "
                      f"corr {tm['final_corr_p1_p2']:.2f}")
         right.axline((0.0, 0.0), slope=1.0, color="C1", lw=1.2, label="p1 = p2")

@@ -205,25 +205,44 @@ def _one_line(name: str, exc: BaseException) -> str:
     return f"{name} failed" + (f" ({where})" if where else "") + f": {record['reason']}"
 
 
-def _compile_first(quiet: bool) -> None:
-    """Compile (or load) the solver's kernels here, once, before any worker starts."""
-    from ofc_mj.sims.framework import compile_solver
+def _compile_first(quiet: bool, executor=None) -> None:
+    """Compile (or load) the numba kernels once, before the simulations start.
+
+    The solver's here, before any other worker exists (workers forked later
+    inherit them; the others load them from numba's cache); on a local process
+    pool, ``refine``'s at the same time in its first worker, so that on two
+    cores the two compilations of a fresh installation overlap.
+    """
+    import concurrent.futures as cf
+
+    from ofc_mj.sims import framework
 
     def announce():
-        print("ofc-mj: compiling the solver's kernels, once per installation "
-              "(about 20 s; later runs load them from the cache) ...", file=sys.stderr,
+        print("ofc-mj: compiling the numba kernels (solver, refine), once per installation "
+              "(about 15 s; later runs load them from the cache) ...", file=sys.stderr,
               flush=True)
 
     timer = None if quiet else threading.Timer(1.5, announce)
     if timer is not None:
         timer.start()
+    t0 = time.perf_counter()
+    refining = (executor.submit(framework.compile_refine)
+                if isinstance(executor, cf.ProcessPoolExecutor) else None)
     try:
-        seconds = compile_solver()
+        seconds = framework.compile_solver()
+        if refining is not None:
+            try:
+                refining.result()
+            except Exception:  # noqa: BLE001 - a simulation needing refine reports it
+                pass
     finally:
         if timer is not None:
             timer.cancel()
-    if not quiet and seconds > 1.5:
-        print(f"ofc-mj: solver compiled in {seconds:.1f} s", file=sys.stderr)
+    total = time.perf_counter() - t0
+    if not quiet and total > 1.5:
+        print(f"ofc-mj: kernels compiled in {total:.1f} s (the solver's {seconds:.1f} s"
+              + (", refine's beside it" if refining is not None else "") + ")",
+              file=sys.stderr)
 
 
 def _claims_line(result) -> str:
@@ -254,7 +273,7 @@ def _cmd_run(args) -> int:
     except (TypeError, ValueError, ImportError, ConnectionError) as exc:
         raise CLIError(f"ofc-mj run: {exc}") from None
     try:
-        _compile_first(args.quiet)  # before any worker exists: workers inherit or load it
+        _compile_first(args.quiet, executor)  # workers inherit or load the kernels
     except BaseException:
         executor_cm.__exit__(None, None, None)
         raise
@@ -354,8 +373,9 @@ class _Run:
 
 
 def _run_pieces(names, configs, args, executor, run: _Run, check_plants: bool) -> None:
-    """Several simulations (or one with the plant check): each is a piece (results do not depend on where it ran), its
-    figures rendered where it ran; with ``check_plants`` the plant check is one more."""
+    """Several simulations (or one with the plant check): each is a piece (results do not
+    depend on where it ran), its figures rendered where it ran; with ``check_plants`` the
+    plant check is one more."""
     from ofc_mj.executors import Piece, PieceError, run_pieces
     from ofc_mj.sims.store import run_and_render
 

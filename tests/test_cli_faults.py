@@ -9,6 +9,7 @@ import stat
 import subprocess
 import sys
 import time
+import warnings
 
 import numpy as np
 import pytest
@@ -145,8 +146,47 @@ def test_the_first_compile_is_announced(monkeypatch, capsys):
     monkeypatch.setattr(framework, "compile_solver", lambda: time.sleep(2.0) or 2.0)
     cli._compile_first(quiet=False)
     err = capsys.readouterr().err
-    assert "compiling the solver's kernels, once per installation" in err
-    assert "solver compiled in 2.0 s" in err
+    assert "compiling the numba kernels (solver, refine), once per installation" in err
+    assert "kernels compiled in 2.0 s (the solver's 2.0 s)" in err
+
+
+def _slow_refine_compile():
+    time.sleep(2.0)
+    return 2.0
+
+
+def test_refine_compiles_in_a_worker_beside_the_solver(monkeypatch, capsys):
+    import concurrent.futures as cf
+
+    from ofc_mj.sims import framework
+
+    monkeypatch.setattr(framework, "compile_solver", lambda: time.sleep(2.0) or 2.0)
+    monkeypatch.setattr(framework, "compile_refine", _slow_refine_compile)
+    t0 = time.perf_counter()
+    with cf.ProcessPoolExecutor(2) as pool:
+        cli._compile_first(quiet=False, executor=pool)
+    assert time.perf_counter() - t0 < 3.9  # side by side, not one after the other
+    assert "(the solver's 2.0 s, refine's beside it)" in capsys.readouterr().err
+
+
+def test_the_refine_warm_up_compiles_what_a_real_refine_runs():
+    from ofc_mj import _refine_kernels
+    from ofc_mj.refine import refine
+    from ofc_mj.sims import framework, internal_noise
+
+    def entries():  # the kernels Python calls, and their specialisations
+        return {name: len(d.signatures) for name, d in vars(_refine_kernels).items()
+                if hasattr(d, "py_func") and not d.targetoptions.get("no_cpython_wrapper")
+                and d.targetoptions.get("inline", "never") == "never"}
+
+    framework.compile_refine()
+    warmed = entries()
+    assert warmed and all(warmed.values()), warmed
+    with warnings.catch_warnings():  # five iterations: not converged, and no matter
+        warnings.simplefilter("ignore")
+        refine(internal_noise.build_task(internal_noise.Config.quick(), 0.5).problem,
+               max_iter=5)
+    assert entries() == warmed  # nothing new to compile
 
 
 def test_an_unexpected_error_is_one_line_without_traceback(monkeypatch, capsys):

@@ -46,6 +46,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -62,6 +63,7 @@ __all__ = [
     "PaperRow",
     "SimSpec",
     "SimulationError",
+    "compile_refine",
     "compile_solver",
     "run_named",
 ]
@@ -238,6 +240,26 @@ def compile_solver() -> float:
                       x1=np.array([1.0, 0.0]))
     controller.solve(problem)
     _COMPILED = True
+    return time.perf_counter() - t0
+
+
+def compile_refine() -> float:
+    """Compile (or load from numba's cache) :mod:`ofc_mj.refine`'s kernels in this process;
+    the seconds it took.  A tiny problem with internal noise (``E0 != 0``) runs every
+    kernel refine has (moments, adjoint with its gradient, block sweeps)."""
+    from ofc_mj.problem import Problem
+    from ofc_mj.refine import refine
+
+    t0 = time.perf_counter()
+    A = np.array([[1.0, 0.01], [0.0, 1.0]])
+    Q = np.zeros((4, 2, 2))
+    Q[-1] = np.eye(2)
+    problem = Problem(A, np.array([[0.0], [0.01]]), np.eye(2), Q, 1e-4 * np.ones((1, 1)),
+                      C=0.1 * np.ones((1, 1, 1)), D0=0.1 * np.eye(2), E0=0.05 * np.eye(2),
+                      x1=np.array([1.0, 0.0]))
+    with warnings.catch_warnings():  # three iterations compile everything; no result kept
+        warnings.simplefilter("ignore")
+        refine(problem, max_iter=3)
     return time.perf_counter() - t0
 
 

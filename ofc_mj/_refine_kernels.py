@@ -44,28 +44,31 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ._kernels_ops import _LOOP, _add_into, _gemm, _gemm_tn
 from ._refine_ops import (
+    _ADD_SUM,
+    _BLKDIAG,
+    _COPY,
     _DIFF,
+    _INVERSE,
     _NEG_DIFF,
+    _NN,
+    _NT,
+    _QUAD_DIFF,
+    _QUAD_SUM,
     _SUM,
+    _SYM,
+    _TN,
+    _TRACE,
     _TWICE_DIFF,
     _TWICE_SUM,
     _ZERO,
     _add_block,
-    _add_sum_block,
     _combine,
-    _copy_block,
-    _dot_add,
     _fill_closed_loop,
     _fill_system,
-    _gemm_nt,
-    _pinv_psd,
-    _psd_solve,
-    _quad,
-    _sym_into,
-    _terminal,
-    _trace_add,
+    _mm,
+    _psd,
+    _sum_products,
 )
 
 #: The passes of :func:`run` (numpy int64: one specialisation of the kernel serves all).
@@ -75,182 +78,199 @@ ADJOINT_GRADIENT = np.int64(2)
 SWEEP_BACKWARD = np.int64(3)
 SWEEP_FORWARD = np.int64(4)
 
+# --------------------------------------------------------------------------- work
+#: The work matrices, by stack (the shape of its matrices: z 2n, s m n): the names of
+#: the steps' intermediates, each the index of its matrix in the stack.
+_STACKS = dict(
+    zz="F FZ Zn PF M Pn",
+    nn="BL KH Pxx Phh Zxx Zhh Mh Me Ps Ee Pb2 Xe Pi V PbdL Cn G GZ GZG KWK DKD LML KDK N",
+    mn="rhs dL BtMh McL McLZ GL BtPs PbPi R2 MtdL dLZ CL RL LZ",
+    np="MeH PhhK PKW GK X XW PbdLX T1 PiT dK PhhdK dKW KW DtK KD",
+    pp="Ws DZD HEH W Wi Cp KPK",
+    mm="Mc BPB CB CBC Mt BPsB U",
+    pn="DZ HE KtP",
+    nm="PB Pb LtMc",
+    mp="PbPiGK",
+    ss="S Sc",
+)
+(_F, _FZ, _Zn, _PF, _M, _Pn) = map(np.int64, range(6))
+(_BL, _KH, _Pxx, _Phh, _Zxx, _Zhh, _Mh, _Me, _Ps, _Ee, _Pb2, _Xe, _Pi, _V, _PbdL, _Cn, _G, _GZ,
+ _GZG, _KWK, _DKD, _LML, _KDK, _N) = map(np.int64, range(24))
+(_rhs, _dL, _BtMh, _McL, _McLZ, _GL, _BtPs, _PbPi, _R2, _MtdL, _dLZ, _CL, _RL,
+ _LZ) = map(np.int64, range(14))
+(_MeH, _PhhK, _PKW, _GK, _X, _XW, _PbdLX, _T1, _PiT, _dK, _PhhdK, _dKW, _KW, _DtK,
+ _KD) = map(np.int64, range(15))
+(_Ws, _DZD, _HEH, _W, _Wi, _Cp, _KPK) = map(np.int64, range(7))
+(_Mc, _BPB, _CB, _CBC, _Mt, _BPsB, _U) = map(np.int64, range(7))
+(_DZ, _HE, _KtP) = map(np.int64, range(3))
+(_PB, _Pb, _LtMc) = map(np.int64, range(3))
+(_PbPiGK,) = map(np.int64, range(1))
+(_S, _Sc) = map(np.int64, range(2))
+_ONE = np.int64(1)
+
 
 class Work(NamedTuple):
-    """The steps' work matrices, stacks of each shape (see :func:`work`): ``zz`` (2n, 2n),
-    ``nn``, ``mn``, ``nm``, ``n_p`` (n, p), ``pn``, ``pp``, ``mm``, ``mp``; ``S`` the
-    block minimiser's system and its factor (m n, m n); ``flat`` the first two ``mn``
-    matrices (its right-hand side and solution) as vectors; ``v`` vectors (at least
-    m n, n and p long)."""
+    """The work matrices: one stack per shape (``_STACKS``; ``n_p`` the (n, p) one),
+    ``flat`` the first two ``mn`` matrices (the block minimiser's right-hand side and
+    solution) as vectors, ``v`` four vectors at least ``max(m n, n, p)`` long."""
 
     zz: np.ndarray
     nn: np.ndarray
     mn: np.ndarray
-    nm: np.ndarray
     n_p: np.ndarray
-    pn: np.ndarray
     pp: np.ndarray
     mm: np.ndarray
+    pn: np.ndarray
+    nm: np.ndarray
     mp: np.ndarray
-    S: np.ndarray
+    ss: np.ndarray
     flat: np.ndarray
     v: np.ndarray
 
 
 def work(n: int, m: int, p: int) -> Work:
-    """The work matrices of a problem of n states, m controls and p sensors."""
-    mn = np.empty((11, m, n))
-    return Work(zz=np.empty((4, 2 * n, 2 * n)), nn=np.empty((16, n, n)), mn=mn,
-                nm=np.empty((2, n, m)), n_p=np.empty((12, n, p)), pn=np.empty((2, p, n)),
-                pp=np.empty((6, p, p)), mm=np.empty((7, m, m)), mp=np.empty((1, m, p)),
-                S=np.empty((2, m * n, m * n)), flat=mn[:2].reshape(2, m * n),
+    """The work arrays of a problem of n states, m controls and p sensors."""
+    size = dict(z=2 * n, n=n, m=m, p=p, s=m * n)
+    stacks = {("n_p" if key == "np" else key): np.empty((len(names.split()), size[key[0]],
+                                                        size[key[1]]))
+              for key, names in _STACKS.items()}
+    return Work(**stacks, flat=stacks["mn"][:2].reshape(2, m * n),
                 v=np.empty((4, max(m * n, n, p))))
 
 
+def stacks(model: tuple) -> tuple:
+    """The problem's tuple ``(A, B, H, Q, R, C, D, CC, EE, DD0)`` as the kernel takes it:
+    ``CC``, ``EE``, ``DD0`` as stacks of one matrix."""
+    return tuple(X[None] if X.ndim == 2 else X for X in model)
+
+
 # --------------------------------------------------------------------------- terms
-@numba.njit(**_LOOP)
-def _closed_loop(A, B, H, L, K, BL, KH, F):
-    """``F = [[A, -B L], [K H, A - B L - K H]]`` (2n, 2n); BL, KH (n, n): work."""
-    _gemm(B, L, BL)
-    _gemm(K, H, KH)
-    _fill_closed_loop(A, BL, KH, F)
+@numba.njit(inline="always")
+def _closed_loop(A, B, H, L, K, t, w):
+    """``F = [[A, -B L], [K H, A - B L - K H]]`` (2n, 2n) of step t."""
+    _mm(B, t, L, t, w.nn, _BL, _NN)
+    _mm(K, t, H, t, w.nn, _KH, _NN)
+    _fill_closed_loop(A, t, w.nn, _BL, _KH, w.zz, _F)
 
 
-@numba.njit(**_LOOP)
-def _sensed(D, DD0, Zxx, W, DZ, DZD):
-    """``W = DD0 + sum_i D_i Zxx D_i'`` (p, p): the sensory noise covariance; DZ (p, n),
-    DZD (p, p): work."""
-    _copy_block(DD0, _ZERO, _ZERO, W)
+@numba.njit(inline="always")
+def _blocks(Z, t, P, with_P, w):
+    """``Zxx``, ``Zhh`` of ``Z_t`` and, ``with_P``, ``Pxx``, ``Phh`` of ``P_{t+1}``."""
+    n = w.nn.shape[1]
+    _combine(Z, t, _ZERO, _ZERO, Z, t, _ZERO, _ZERO, _COPY, w.nn, _Zxx)
+    _combine(Z, t, n, n, Z, t, n, n, _COPY, w.nn, _Zhh)
+    if with_P:
+        _combine(P, t + 1, _ZERO, _ZERO, P, t + 1, _ZERO, _ZERO, _COPY, w.nn, _Pxx)
+        _combine(P, t + 1, n, n, P, t + 1, n, n, _COPY, w.nn, _Phh)
+
+
+@numba.njit(inline="always")
+def _sensed(D, DD0, w):
+    """``Ws = DD0 + sum_i D_i Zxx D_i'`` (p, p): the sensory noise covariance."""
+    _combine(DD0, _ZERO, _ZERO, _ZERO, DD0, _ZERO, _ZERO, _ZERO, _COPY, w.pp, _Ws)
     for i in range(D.shape[0]):
-        _gemm(D[i], Zxx, DZ)
-        _gemm_nt(DZ, D[i], DZD)
-        _add_into(W, DZD)
+        _mm(D, i, w.nn, _Zxx, w.pn, _DZ, _NN)
+        _mm(w.pn, _DZ, D, i, w.pp, _DZD, _NT)
+        _add_block(w.pp, _Ws, _ZERO, _ZERO, w.pp, _DZD, w.pp, _DZD, _COPY)
 
 
-@numba.njit(**_LOOP)
-def _effort(R, B, C, Pxx, Mc, PB, BPB, CB, CBC):
-    """``Mc = R + sum_i C_i' B' Pxx B C_i`` (m, m): the control's weight with its noise;
-    PB (n, m), BPB, CB, CBC (m, m): work."""
-    _copy_block(R, _ZERO, _ZERO, Mc)
+@numba.njit(inline="always")
+def _effort(R, B, C, t, w):
+    """``Mc = R + sum_i C_i' B' Pxx B C_i`` (m, m): the control's weight with its noise."""
+    _combine(R, t, _ZERO, _ZERO, R, t, _ZERO, _ZERO, _COPY, w.mm, _Mc)
     if C.shape[0] > 0:
-        _gemm(Pxx, B, PB)
-        _gemm_tn(B, PB, BPB)
+        _mm(w.nn, _Pxx, B, t, w.nm, _PB, _NN)
+        _mm(B, t, w.nm, _PB, w.mm, _BPB, _TN)
         for i in range(C.shape[0]):
-            _gemm_tn(C[i], BPB, CB)
-            _gemm(CB, C[i], CBC)
-            _add_into(Mc, CBC)
+            _mm(C, i, w.mm, _BPB, w.mm, _CB, _TN)
+            _mm(w.mm, _CB, C, i, w.mm, _CBC, _NN)
+            _add_block(w.mm, _Mc, _ZERO, _ZERO, w.mm, _CBC, w.mm, _CBC, _COPY)
 
 
-@numba.njit(**_LOOP)
-def _step_cost(Q, R, L, Z, w):
-    """``tr(Q Zxx) + tr(L' R L Zhh)`` of one step."""
-    n = Q.shape[0]
-    Zhh, RL, LZ = w.nn[0], w.mn[0], w.mn[1]
-    c = _trace_add(0.0, Q, Z)
-    _gemm(R, L, RL)
-    _copy_block(Z, n, n, Zhh)
-    _gemm(L, Zhh, LZ)
-    return _dot_add(c, RL, LZ)
+@numba.njit(inline="always")
+def _step_cost(Q, R, L, Z, t, w):
+    """``tr(Q Zxx) + tr(L' R L Zhh)`` of step t."""
+    c = _sum_products(0.0, Q, t, Z, t, _TRACE)
+    _mm(R, t, L, t, w.mn, _RL, _NN)
+    _mm(L, t, w.nn, _Zhh, w.mn, _LZ, _NN)
+    return _sum_products(c, w.mn, _RL, w.mn, _LZ, _COPY)
 
 
-@numba.njit(**_LOOP)
-def _noise_cost(CC, EE, DD0, K, P, w):
-    """``tr(Pxx CC) + tr(Phh (K DD0 K' + EE))``: the additive noise of one step, costed
-    by ``P = P_{t+1}``."""
-    n = CC.shape[0]
-    KD, KDK, N = w.n_p[0], w.nn[0], w.nn[1]
-    _gemm(K, DD0, KD)
-    _gemm_nt(KD, K, KDK)
-    _combine(KDK, _ZERO, _ZERO, EE, _ZERO, _ZERO, _SUM, N)
+@numba.njit(inline="always")
+def _noise_cost(CC, EE, DD0, K, P, t, w):
+    """``tr(Pxx CC) + tr(Phh (K DD0 K' + EE))``: the additive noise of step t, costed by
+    ``P = P_{t+1}``."""
+    n = CC.shape[1]
+    _mm(K, t, DD0, _ZERO, w.n_p, _KD, _NN)
+    _mm(w.n_p, _KD, K, t, w.nn, _KDK, _NT)
+    _combine(w.nn, _KDK, _ZERO, _ZERO, EE, _ZERO, _ZERO, _ZERO, _SUM, w.nn, _N)
     c = 0.0
+    Pt, CC0, N = P[t + 1], CC[0], w.nn[_N]
     for i in range(n):
         for j in range(n):
-            c += P[i, j] * CC[j, i] + P[n + i, n + j] * N[j, i]
+            c += Pt[i, j] * CC0[j, i] + Pt[n + i, n + j] * N[j, i]
     return c
 
 
 # --------------------------------------------------------------------------- steps
-@numba.njit(**_LOOP)
-def _moment_step(A, B, H, C, D, CC, EE, DD0, L, K, Z, out, w):
-    """``out = Z_{t+1}`` from ``Z = Z_t`` with the gains ``L = L_t``, ``K = K_t``."""
-    n = A.shape[0]
-    F, FZ, Zn = w.zz[0], w.zz[1], w.zz[2]
-    BL, KH, Zhh, Zxx, G, GZ, GZG, KWK = w.nn[0], w.nn[1], w.nn[2], w.nn[3], w.nn[4], \
-        w.nn[5], w.nn[6], w.nn[7]
-    CL, W, DZ, DZD, KW = w.mn[0], w.pp[0], w.pn[0], w.pp[1], w.n_p[0]
-    _closed_loop(A, B, H, L, K, BL, KH, F)
-    _gemm(F, Z, FZ)
-    _gemm_nt(FZ, F, Zn)  # F Z F'
-    _copy_block(Z, n, n, Zhh)
+@numba.njit(inline="always")
+def _moment_step(B, C, CC, EE, L, K, Z, t, w):
+    """``Z_{t+1}`` from ``Z_t`` with the gains of step t (F, Zhh and Ws made)."""
+    n = w.nn.shape[1]
+    _mm(w.zz, _F, Z, t, w.zz, _FZ, _NN)
+    _mm(w.zz, _FZ, w.zz, _F, w.zz, _Zn, _NT)  # F Z F'
     for i in range(C.shape[0]):  # + G_i Zhh G_i', G_i = B C_i L
-        _gemm(C[i], L, CL)
-        _gemm(B, CL, G)
-        _gemm(G, Zhh, GZ)
-        _gemm_nt(GZ, G, GZG)
-        _add_block(Zn, _ZERO, _ZERO, GZG)
-    _add_block(Zn, _ZERO, _ZERO, CC)
-    _copy_block(Z, _ZERO, _ZERO, Zxx)
-    _sensed(D, DD0, Zxx, W, DZ, DZD)
-    _gemm(K, W, KW)
-    _gemm_nt(KW, K, KWK)
-    _add_sum_block(Zn, n, n, KWK, EE)  # + (K W K' + EE)
-    _sym_into(Zn, out)
+        _mm(C, i, L, t, w.mn, _CL, _NN)
+        _mm(B, t, w.mn, _CL, w.nn, _G, _NN)
+        _mm(w.nn, _G, w.nn, _Zhh, w.nn, _GZ, _NN)
+        _mm(w.nn, _GZ, w.nn, _G, w.nn, _GZG, _NT)
+        _add_block(w.zz, _Zn, _ZERO, _ZERO, w.nn, _GZG, w.nn, _GZG, _COPY)
+    _add_block(w.zz, _Zn, _ZERO, _ZERO, CC, _ZERO, CC, _ZERO, _COPY)
+    _mm(K, t, w.pp, _Ws, w.n_p, _KW, _NN)
+    _mm(w.n_p, _KW, K, t, w.nn, _KWK, _NT)
+    _add_block(w.zz, _Zn, n, n, w.nn, _KWK, EE, _ZERO, _ADD_SUM)  # + (K W K' + EE)
+    _combine(w.zz, _Zn, _ZERO, _ZERO, w.zz, _Zn, _ZERO, _ZERO, _SYM, Z, t + 1)
 
 
-@numba.njit(**_LOOP)
-def _adjoint_step(A, B, H, Q, R, C, D, DD0, L, K, Z, P, out, gL, gK, grad, w):
-    """``out = P_t`` from ``P = P_{t+1}``; with ``grad``, the gradient of step t into gL,
-    gK."""
-    n = A.shape[0]
-    F, PF, M, Pn = w.zz[0], w.zz[1], w.zz[2], w.zz[3]
-    BL, KH, Pxx, Phh, Zxx, Zhh = w.nn[0], w.nn[1], w.nn[2], w.nn[3], w.nn[4], w.nn[5]
-    Mh, Me, DKD, LML = w.nn[6], w.nn[7], w.nn[8], w.nn[9]
-    Mc, BPB, CB, CBC, PB, LtMc = w.mm[0], w.mm[1], w.mm[2], w.mm[3], w.nm[0], w.nm[1]
-    W, DZ, DZD, KtP, KPK = w.pp[0], w.pn[0], w.pp[1], w.pn[1], w.pp[2]
-    _closed_loop(A, B, H, L, K, BL, KH, F)
-    _gemm(P, F, PF)
-    _copy_block(P, _ZERO, _ZERO, Pxx)
-    _copy_block(P, n, n, Phh)
-    _copy_block(Z, _ZERO, _ZERO, Zxx)
-    _copy_block(Z, n, n, Zhh)
-    _effort(R, B, C, Pxx, Mc, PB, BPB, CB, CBC)
-    _sensed(D, DD0, Zxx, W, DZ, DZD)
+@numba.njit(inline="always")
+def _adjoint_step(B, H, Q, D, L, K, Z, P, gL, gK, t, grad, w):
+    """``P_t`` from ``P_{t+1}`` with the gains of step t (F, the blocks, Mc and Ws made);
+    with ``grad``, the gradient of step t into ``gL_t``, ``gK_t``."""
+    n = w.nn.shape[1]
+    _mm(P, t + 1, w.zz, _F, w.zz, _PF, _NN)
     if grad:
-        McL, McLZ, BtMh = w.mn[0], w.mn[1], w.mn[2]
-        MeH, PhhK, PKW = w.n_p[0], w.n_p[1], w.n_p[2]
-        _gemm(PF, Z, M)  # P F Z
-        _combine(M, _ZERO, n, M, n, n, _SUM, Mh)  # M_xh + M_hh
-        _gemm(Mc, L, McL)
-        _gemm(McL, Zhh, McLZ)
-        _gemm_tn(B, Mh, BtMh)
-        _combine(McLZ, _ZERO, _ZERO, BtMh, _ZERO, _ZERO, _TWICE_DIFF, gL)
-        _combine(M, n, _ZERO, M, n, n, _DIFF, Me)  # M_hx - M_hh
-        _gemm_nt(Me, H, MeH)
-        _gemm(Phh, K, PhhK)
-        _gemm(PhhK, W, PKW)
-        _combine(MeH, _ZERO, _ZERO, PKW, _ZERO, _ZERO, _TWICE_SUM, gK)
-    _gemm_tn(F, PF, Pn)  # F' P F
-    _add_block(Pn, _ZERO, _ZERO, Q)
+        _mm(w.zz, _PF, Z, t, w.zz, _M, _NN)  # P F Z
+        _combine(w.zz, _M, _ZERO, n, w.zz, _M, n, n, _SUM, w.nn, _Mh)  # M_xh + M_hh
+        _mm(w.mm, _Mc, L, t, w.mn, _McL, _NN)
+        _mm(w.mn, _McL, w.nn, _Zhh, w.mn, _McLZ, _NN)
+        _mm(B, t, w.nn, _Mh, w.mn, _BtMh, _TN)
+        _combine(w.mn, _McLZ, _ZERO, _ZERO, w.mn, _BtMh, _ZERO, _ZERO, _TWICE_DIFF, gL, t)
+        _combine(w.zz, _M, n, _ZERO, w.zz, _M, n, n, _DIFF, w.nn, _Me)  # M_hx - M_hh
+        _mm(w.nn, _Me, H, t, w.n_p, _MeH, _NT)
+        _mm(w.nn, _Phh, K, t, w.n_p, _PhhK, _NN)
+        _mm(w.n_p, _PhhK, w.pp, _Ws, w.n_p, _PKW, _NN)
+        _combine(w.n_p, _MeH, _ZERO, _ZERO, w.n_p, _PKW, _ZERO, _ZERO, _TWICE_SUM, gK, t)
+    _mm(w.zz, _F, w.zz, _PF, w.zz, _Pn, _TN)  # F' P F
+    _add_block(w.zz, _Pn, _ZERO, _ZERO, Q, t, Q, t, _COPY)
     if D.shape[0] > 0:
-        DtK = w.n_p[3]
-        _gemm_tn(K, Phh, KtP)
-        _gemm(KtP, K, KPK)  # K' Phh K
+        _mm(K, t, w.nn, _Phh, w.pn, _KtP, _TN)
+        _mm(w.pn, _KtP, K, t, w.pp, _KPK, _NN)  # K' Phh K
         for i in range(D.shape[0]):
-            _gemm_tn(D[i], KPK, DtK)
-            _gemm(DtK, D[i], DKD)
-            _add_block(Pn, _ZERO, _ZERO, DKD)
-    _gemm_tn(L, Mc, LtMc)
-    _gemm(LtMc, L, LML)
-    _add_block(Pn, n, n, LML)
-    _sym_into(Pn, out)
+            _mm(D, i, w.pp, _KPK, w.n_p, _DtK, _TN)
+            _mm(w.n_p, _DtK, D, i, w.nn, _DKD, _NN)
+            _add_block(w.zz, _Pn, _ZERO, _ZERO, w.nn, _DKD, w.nn, _DKD, _COPY)
+    _mm(L, t, w.mm, _Mc, w.nm, _LtMc, _TN)
+    _mm(w.nm, _LtMc, L, t, w.nn, _LML, _NN)
+    _add_block(w.zz, _Pn, n, n, w.nn, _LML, w.nn, _LML, _COPY)
+    _combine(w.zz, _Pn, _ZERO, _ZERO, w.zz, _Pn, _ZERO, _ZERO, _SYM, P, t)
 
 
-@numba.njit(**_LOOP)
-def _block_minimise(A, B, H, R, C, D, DD0, L, K, Z, P, ridge, w):
-    """Replace ``(L, K)`` in place by the minimiser of the cost over this step's gains, the
-    others fixed.  The cost is an exact convex quadratic in them (module docstring of
-    :mod:`ofc_mj.refine`); its Newton step ``(dL, dK)`` solves, with ``G`` minus half
-    the gradient::
+@numba.njit(inline="always")
+def _block_minimise(B, H, L, K, Z, P, t, ridge, w):
+    """Replace ``(L_t, K_t)`` by the minimiser of the cost over this step's gains, the
+    others fixed (F of the current gains, the blocks, Mc and Ws made).  The cost is an
+    exact convex quadratic in them (module docstring of :mod:`ofc_mj.refine`); its
+    Newton step ``(dL, dK)`` solves, with ``G`` minus half the gradient::
 
         Mt dL Zhh - Pb' dK X' = G_L,      Phh dK W - Pb dL X = G_K
 
@@ -258,113 +278,103 @@ def _block_minimise(A, B, H, R, C, D, DD0, L, K, Z, P, ridge, w):
     ridge): ``Mt dL Zhh - U dL V = G_L + Pb' Phh^+ G_K W^+ X'`` with ``U = Pb' Phh^+ Pb``,
     ``V = X W^+ X'``, an (m n)-sized system.  A step that would not lower the cost (in
     rounding) is not taken."""
-    n = A.shape[0]
-    F, PF, M = w.zz[0], w.zz[1], w.zz[2]
-    nn, mn, n_p, pp, mm, v = w.nn, w.mn, w.n_p, w.pp, w.mm, w.v
-    BL, KH, Pxx, Phh, Zxx, Zhh, Mh, Me = nn[0], nn[1], nn[2], nn[3], nn[4], nn[5], nn[6], nn[7]
-    Ps, Ee, Pb2, Xe, Pi, V, PbdL, Cn = nn[8], nn[9], nn[10], nn[11], nn[12], nn[13], nn[14], \
-        nn[15]
-    rhs, dL, BtMh, McL, McLZ, GL = mn[0], mn[1], mn[2], mn[3], mn[4], mn[5]
-    BtPs, PbPi, R2, MtdL, dLZ = mn[6], mn[7], mn[8], mn[9], mn[10]
-    MeH, PhhK, PKW, GK, X, XW = n_p[0], n_p[1], n_p[2], n_p[3], n_p[4], n_p[5]
-    PbdLX, T1, PiT, dK, PhhdK, dKW = n_p[6], n_p[7], n_p[8], n_p[9], n_p[10], n_p[11]
-    Ws, DZD, HEH, W, Wi, Cp = pp[0], pp[1], pp[2], pp[3], pp[4], pp[5]
-    Mc, BPB, CB, CBC, Mt, BPsB, U = mm[0], mm[1], mm[2], mm[3], mm[4], mm[5], mm[6]
-    DZ, HE, PB, Pb, PbPiGK = w.pn[0], w.pn[1], w.nm[0], w.nm[1], w.mp[0]
-    _closed_loop(A, B, H, L, K, BL, KH, F)
-    _copy_block(P, _ZERO, _ZERO, Pxx)
-    _copy_block(P, n, n, Phh)
-    _copy_block(Z, _ZERO, _ZERO, Zxx)
-    _copy_block(Z, n, n, Zhh)
-    _effort(R, B, C, Pxx, Mc, PB, BPB, CB, CBC)
-    _sensed(D, DD0, Zxx, Ws, DZ, DZD)
-    _gemm(P, F, PF)
-    _gemm(PF, Z, M)  # P F Z
+    n = w.nn.shape[1]
+    zz, nn, mn, n_p, pp, mm = w.zz, w.nn, w.mn, w.n_p, w.pp, w.mm
+    _mm(P, t + 1, zz, _F, zz, _PF, _NN)
+    _mm(zz, _PF, Z, t, zz, _M, _NN)  # P F Z
     # G_L = B' (M_xh + M_hh) - Mc L Zhh,  G_K = -(M_hx - M_hh) H' - Phh K Ws
-    _combine(M, _ZERO, n, M, n, n, _SUM, Mh)
-    _gemm_tn(B, Mh, BtMh)
-    _gemm(Mc, L, McL)
-    _gemm(McL, Zhh, McLZ)
-    _combine(BtMh, _ZERO, _ZERO, McLZ, _ZERO, _ZERO, _DIFF, GL)
-    _combine(M, n, _ZERO, M, n, n, _DIFF, Me)
-    _gemm_nt(Me, H, MeH)
-    _gemm(Phh, K, PhhK)
-    _gemm(PhhK, Ws, PKW)
-    _combine(MeH, _ZERO, _ZERO, PKW, _ZERO, _ZERO, _NEG_DIFF, GK)
+    _combine(zz, _M, _ZERO, n, zz, _M, n, n, _SUM, nn, _Mh)
+    _mm(B, t, nn, _Mh, mn, _BtMh, _TN)
+    _mm(mm, _Mc, L, t, mn, _McL, _NN)
+    _mm(mn, _McL, nn, _Zhh, mn, _McLZ, _NN)
+    _combine(mn, _BtMh, _ZERO, _ZERO, mn, _McLZ, _ZERO, _ZERO, _DIFF, mn, _GL)
+    _combine(zz, _M, n, _ZERO, zz, _M, n, n, _DIFF, nn, _Me)
+    _mm(nn, _Me, H, t, n_p, _MeH, _NT)
+    _mm(nn, _Phh, K, t, n_p, _PhhK, _NN)
+    _mm(n_p, _PhhK, pp, _Ws, n_p, _PKW, _NN)
+    _combine(n_p, _MeH, _ZERO, _ZERO, n_p, _PKW, _ZERO, _ZERO, _NEG_DIFF, n_p, _GK)
     # Mt = Mc + B' Ps B,  W = Ws + H Ee H',  Pb = (P_hx + P_hh) B,  X = (Z_hx - Z_hh) H'
-    _quad(P, _SUM, Ps)
-    _gemm_tn(B, Ps, BtPs)
-    _gemm(BtPs, B, BPsB)
-    _combine(Mc, _ZERO, _ZERO, BPsB, _ZERO, _ZERO, _SUM, Mt)
-    _quad(Z, _DIFF, Ee)
-    _gemm(H, Ee, HE)
-    _gemm_nt(HE, H, HEH)
-    _combine(Ws, _ZERO, _ZERO, HEH, _ZERO, _ZERO, _SUM, W)
-    _combine(P, n, _ZERO, P, n, n, _SUM, Pb2)
-    _gemm(Pb2, B, Pb)
-    _combine(Z, n, _ZERO, Z, n, n, _DIFF, Xe)
-    _gemm_nt(Xe, H, X)
-    p = W.shape[0]
-    _pinv_psd(Phh, ridge, Pi, v[0][:n], Cn, v[1][:n], v[2][:n], v[3][:n])
-    _pinv_psd(W, ridge, Wi, v[0][:p], Cp, v[1][:p], v[2][:p], v[3][:p])
+    _combine(P, t + 1, _ZERO, _ZERO, P, t + 1, _ZERO, _ZERO, _QUAD_SUM, nn, _Ps)
+    _mm(B, t, nn, _Ps, mn, _BtPs, _TN)
+    _mm(mn, _BtPs, B, t, mm, _BPsB, _NN)
+    _combine(mm, _Mc, _ZERO, _ZERO, mm, _BPsB, _ZERO, _ZERO, _SUM, mm, _Mt)
+    _combine(Z, t, _ZERO, _ZERO, Z, t, _ZERO, _ZERO, _QUAD_DIFF, nn, _Ee)
+    _mm(H, t, nn, _Ee, w.pn, _HE, _NN)
+    _mm(w.pn, _HE, H, t, pp, _HEH, _NT)
+    _combine(pp, _Ws, _ZERO, _ZERO, pp, _HEH, _ZERO, _ZERO, _SUM, pp, _W)
+    _combine(P, t + 1, n, _ZERO, P, t + 1, n, n, _SUM, nn, _Pb2)
+    _mm(nn, _Pb2, B, t, w.nm, _Pb, _NN)
+    _combine(Z, t, n, _ZERO, Z, t, n, n, _DIFF, nn, _Xe)
+    _mm(nn, _Xe, H, t, n_p, _X, _NT)
+    _psd(nn, _Phh, ridge, _INVERSE, w.flat, _ZERO, _ZERO, nn, _Pi, nn, _Cn, w.v)
+    _psd(pp, _W, ridge, _INVERSE, w.flat, _ZERO, _ZERO, pp, _Wi, pp, _Cp, w.v)
     # U = Pb' Pi Pb,  V = X Wi X',  rhs = G_L + Pb' Pi G_K (X Wi)'
-    _gemm_tn(Pb, Pi, PbPi)
-    _gemm(PbPi, Pb, U)
-    _gemm(X, Wi, XW)
-    _gemm_nt(XW, X, V)
-    _gemm(PbPi, GK, PbPiGK)
-    _gemm_nt(PbPiGK, XW, R2)
-    _combine(GL, _ZERO, _ZERO, R2, _ZERO, _ZERO, _SUM, rhs)
-    S, Sc, N = w.S[0], w.S[1], w.flat.shape[1]
-    _fill_system(Mt, Zhh, U, V, S)
-    _psd_solve(S, w.flat[0], ridge, w.flat[1], v[0][:N], Sc, v[1][:N], v[2][:N], v[3][:N])
+    _mm(w.nm, _Pb, nn, _Pi, mn, _PbPi, _TN)
+    _mm(mn, _PbPi, w.nm, _Pb, mm, _U, _NN)
+    _mm(n_p, _X, pp, _Wi, n_p, _XW, _NN)
+    _mm(n_p, _XW, n_p, _X, nn, _V, _NT)
+    _mm(mn, _PbPi, n_p, _GK, w.mp, _PbPiGK, _NN)
+    _mm(w.mp, _PbPiGK, n_p, _XW, mn, _R2, _NT)
+    _combine(mn, _GL, _ZERO, _ZERO, mn, _R2, _ZERO, _ZERO, _SUM, mn, _rhs)
+    _fill_system(mm, _Mt, _U, nn, _Zhh, _V, w.ss, _S)
+    _psd(w.ss, _S, ridge, _COPY, w.flat, _rhs, _dL, w.ss, _S, w.ss, _Sc, w.v)
     # dK = Pi (G_K + Pb dL X) Wi
-    _gemm(Pb, dL, PbdL)
-    _gemm(PbdL, X, PbdLX)
-    _combine(GK, _ZERO, _ZERO, PbdLX, _ZERO, _ZERO, _SUM, T1)
-    _gemm(Pi, T1, PiT)
-    _gemm(PiT, Wi, dK)
+    _mm(w.nm, _Pb, mn, _dL, nn, _PbdL, _NN)
+    _mm(nn, _PbdL, n_p, _X, n_p, _PbdLX, _NN)
+    _combine(n_p, _GK, _ZERO, _ZERO, n_p, _PbdLX, _ZERO, _ZERO, _SUM, n_p, _T1)
+    _mm(nn, _Pi, n_p, _T1, n_p, _PiT, _NN)
+    _mm(n_p, _PiT, pp, _Wi, n_p, _dK, _NN)
     # the exact change of the cost: q(dL, dK) - 2 <G, (dL, dK)>
-    _gemm(Mt, dL, MtdL)
-    _gemm(dL, Zhh, dLZ)
-    _gemm(Phh, dK, PhhdK)
-    _gemm(dK, W, dKW)
-    change = (_dot_add(0.0, MtdL, dLZ) + _dot_add(0.0, PhhdK, dKW)
-              - 2.0 * _dot_add(0.0, PbdLX, dK)
-              - 2.0 * (_dot_add(0.0, GL, dL) + _dot_add(0.0, GK, dK)))
+    _mm(mm, _Mt, mn, _dL, mn, _MtdL, _NN)
+    _mm(mn, _dL, nn, _Zhh, mn, _dLZ, _NN)
+    _mm(nn, _Phh, n_p, _dK, n_p, _PhhdK, _NN)
+    _mm(n_p, _dK, pp, _W, n_p, _dKW, _NN)
+    change = (_sum_products(0.0, mn, _MtdL, mn, _dLZ, _COPY)
+              + _sum_products(0.0, n_p, _PhhdK, n_p, _dKW, _COPY)
+              - 2.0 * _sum_products(0.0, n_p, _PbdLX, n_p, _dK, _COPY)
+              - 2.0 * (_sum_products(0.0, mn, _GL, mn, _dL, _COPY)
+                       + _sum_products(0.0, n_p, _GK, n_p, _dK, _COPY)))
     if change < 0.0:
-        _add_into(L, dL)
-        _add_into(K, dK)
+        _add_block(L, t, _ZERO, _ZERO, mn, _dL, mn, _dL, _COPY)
+        _add_block(K, t, _ZERO, _ZERO, n_p, _dK, n_p, _dK, _COPY)
 
 
 # --------------------------------------------------------------------------- kernel
 @numba.njit(cache=True, _nrt=False, no_cfunc_wrapper=True)
 def _refine_kernel(model, L, K, Z, P, gL, gK, mode, ridge, w):
     """One pass of ``mode`` (module docstring) over the steps; returns its cost, or inf
-    where it is not a finite non-negative number."""
+    where it is not a finite non-negative number.  ``model`` as :func:`stacks` makes it,
+    ``w`` as :func:`work`."""
     A, B, H, Q, R, C, D, CC, EE, DD0 = model
-    T, n = Q.shape[0], A.shape[1]
+    T = Q.shape[0]
+    last = T - 1
+    forward = mode == MOMENTS or mode == SWEEP_FORWARD
     sweep = mode == SWEEP_BACKWARD or mode == SWEEP_FORWARD
+    grad = mode == ADJOINT_GRADIENT
+    with_P = sweep or not forward
+    if not forward:  # P_T = blkdiag(Q_T, 0)
+        _combine(Q, last, _ZERO, _ZERO, Q, last, _ZERO, _ZERO, _BLKDIAG, P, last)
     cost = 0.0
-    if mode == MOMENTS or mode == SWEEP_FORWARD:
-        for t in range(T - 1):
-            if sweep:
-                _block_minimise(A[t], B[t], H[t], R[t], C, D, DD0, L[t], K[t], Z[t], P[t + 1],
-                                ridge, w)
-            cost += _step_cost(Q[t], R[t], L[t], Z[t], w)
-            _moment_step(A[t], B[t], H[t], C, D, CC, EE, DD0, L[t], K[t], Z[t], Z[t + 1], w)
-        cost = _trace_add(cost, Q[T - 1], Z[T - 1])
-    else:  # P_T = blkdiag(Q_T, 0)
-        _terminal(Q[T - 1], P[T - 1])
-        grad = mode == ADJOINT_GRADIENT
-        for t in range(T - 2, -1, -1):
-            if sweep:
-                _block_minimise(A[t], B[t], H[t], R[t], C, D, DD0, L[t], K[t], Z[t], P[t + 1],
-                                ridge, w)
-            cost += _noise_cost(CC, EE, DD0, K[t], P[t + 1], w)
-            _adjoint_step(A[t], B[t], H[t], Q[t], R[t], C, D, DD0, L[t], K[t], Z[t], P[t + 1],
-                          P[t], gL[t], gK[t], grad, w)
-        cost = _trace_add(cost, P[0], Z[0])
+    for s in range(T - 1):
+        t = s if forward else T - 2 - s
+        _blocks(Z, t, P, with_P, w)
+        _sensed(D, DD0, w)
+        if with_P:
+            _effort(R, B, C, t, w)
+        if sweep:
+            _closed_loop(A, B, H, L, K, t, w)
+            _block_minimise(B, H, L, K, Z, P, t, ridge, w)
+        _closed_loop(A, B, H, L, K, t, w)  # of the new gains
+        if forward:
+            cost += _step_cost(Q, R, L, Z, t, w)
+            _moment_step(B, C, CC, EE, L, K, Z, t, w)
+        else:
+            cost += _noise_cost(CC, EE, DD0, K, P, t, w)
+            _adjoint_step(B, H, Q, D, L, K, Z, P, gL, gK, t, grad, w)
+    if forward:
+        cost = _sum_products(cost, Q, last, Z, last, _TRACE)
+    else:
+        cost = _sum_products(cost, P, _ZERO, Z, _ZERO, _TRACE)
     return cost if np.isfinite(cost) and cost >= 0.0 else np.inf
 
 
@@ -377,11 +387,11 @@ def _writable(X: np.ndarray) -> np.ndarray:
 def run(model: tuple, mode: np.int64, L: np.ndarray, K: np.ndarray, Z: np.ndarray,
         P: np.ndarray, w: Work, gL: np.ndarray | None = None, gK: np.ndarray | None = None,
         ridge: float = 0.0) -> float:
-    """One pass of ``mode`` (module docstring) with the gains ``L`` (T-1, m, n), ``K``
-    (T-1, n, p) (changed in place by a sweep: they must then be C-contiguous writable
-    float64), the moments ``Z`` and adjoint ``P`` (T, 2n, 2n) (``Z[0]`` given; the
-    others filled or read as the mode says), the gradient into ``gL``, ``gK``
-    (``ADJOINT_GRADIENT``) and a sweep's ``ridge``; returns the cost."""
+    """One pass of ``mode`` (module docstring) on ``model`` (:func:`stacks`) with the gains
+    ``L`` (T-1, m, n), ``K`` (T-1, n, p) (changed in place by a sweep: they must then be
+    C-contiguous writable float64), the moments ``Z`` and adjoint ``P`` (T, 2n, 2n)
+    (``Z[0]`` given; the others filled or read as the mode says), the gradient into
+    ``gL``, ``gK`` (``ADJOINT_GRADIENT``) and a sweep's ``ridge``; returns the cost."""
     if mode == SWEEP_BACKWARD or mode == SWEEP_FORWARD:
         if _writable(L) is not L or _writable(K) is not K:
             raise ValueError("a sweep changes L and K in place: C-contiguous writable float64")

@@ -1,29 +1,41 @@
-r"""Element loops and small PSD solves of :mod:`ofc_mj._refine_kernels` (numba).
+r"""Products, element loops and small PSD solves of :mod:`ofc_mj._refine_kernels` (numba).
 
-Every function writes into arrays its caller passes (work matrices of the
-driver's :class:`~ofc_mj._refine_kernels.Work`) and allocates nothing:
+Every matrix is named as a stack and an index, ``(X, i)`` for ``X[i]``: the
+problem's stacks (``A``, ``Q``, ``C``, ... at step ``t`` or slice ``i``), the
+moments and adjoint ``(Z, t)``, ``(P, t)``, the gains, and the work matrices of
+the driver (stacks by shape, :class:`~ofc_mj._refine_kernels.Work`).  Every
+function writes into such a matrix and allocates nothing:
 
-* block loops on a joint matrix ``X`` (2n, 2n) with blocks ``X_xx, X_xh, X_hx,
-  X_hh`` -- copies, sums and differences of two blocks, the four-block sums of
-  ``Ps`` and ``Ee``, adding into a block, the symmetric part;
-* element-wise sums of two matrices (``X + Y``, ``X - Y``, ``2 (X + Y)``,
-  ``2 (X - Y)``, ``-X - Y``) and the running sums ``c + sum_ij X_ij Y_ij`` and
-  ``c + tr(X Y)``;
-* the Jacobi-scaled Cholesky factor of a symmetric PSD ``S`` with a relative
-  ridge, and with it the solve :func:`_psd_solve` and the inverse
-  :func:`_pinv_psd` of :mod:`ofc_mj.refine`'s block minimiser.
+* :func:`_mm` -- ``Out_k = X_i Y_j``, ``X_i' Y_j`` or ``X_i Y_j'``;
+* :func:`_combine` -- element-wise results of one or two matrices or of their
+  blocks: a copy, ``x + y``, ``x - y``, ``2 (x + y)``, ``2 (x - y)``,
+  ``-x - y``, the four-block sums ``X_xx + X_xh + X_hx + X_hh`` and
+  ``X_xx - X_xh - X_hx + X_hh`` of a joint matrix (2n, 2n), its symmetric part,
+  ``blkdiag(X, 0)``;
+* :func:`_add_block` -- ``X`` or ``(X + Y)`` added into a block;
+* :func:`_sum_products` -- ``c + sum_ij X_ij Y_ij`` or ``c + tr(X Y)``;
+* :func:`_fill_closed_loop`, :func:`_fill_system` -- the closed loop ``F`` and
+  the block minimiser's (m n)-sized system;
+* :func:`_psd` -- with the Jacobi-scaled Cholesky factor of a symmetric PSD
+  ``S`` (relative ridge), a solve or the inverse.
 
-Each loop computes every entry in the same operations and order as the array
-expression it stands for (``(a - b) - c``, ``(-a) - b``, running sums from 0 in
-the order of the entries), so that the results are those of the expressions.
+Each product is one ``np.dot`` of the same operands as the formula's (the
+transposes as transposed views, so that BLAS is called as ``np.dot(a.T, b)``
+or ``np.dot(a, b.T)`` calls it), and each loop computes every entry in the
+same operations and order as the array expression it stands for (``(a - b) -
+c``, ``(-a) - b``, running sums from 0 in the order of the entries), so that
+the results are those of the expressions.
 
-Compilation: as :mod:`ofc_mj._kernels_ops` (whose ``_LOOP`` options these use):
-each function is compiled once, for C-contiguous writable float64 arrays,
-int64 offsets and options (numpy scalars: ``_SUM``, ``_DIFF``, ...), without
-the wrappers that would let Python call it, and without numba's reference
-counting.  :func:`_gemm_nt` completes :mod:`ofc_mj._kernels_ops`' products
-(``a b``, ``a' b``) with ``a b'``: each is one ``np.dot`` on the transposed
-view, so that it calls BLAS as ``np.dot(a, b.T)`` does.
+Compilation: as :mod:`ofc_mj._kernels_ops` (whose ``_LOOP`` options these use,
+and whose products ``a b`` and ``a' b`` :func:`_mm` calls): each function is
+compiled once, for C-contiguous writable float64 stacks, int64 indices, offsets
+and options (numpy scalars: ``_NN``, ``_SUM``, ...; a Python constant would be
+typed as a literal and make a specialisation of its own), without the wrappers
+that would let Python call it and without numba's reference counting.  The
+views ``X[i]`` are taken here, once per function, not at each call site (numba
+emits some forty LLVM instructions for a view, and the caller's compilation
+time grows with its code); the variants of a loop are options of one function,
+not functions of their own (each compiled function costs about 0.1 s).
 """
 
 from __future__ import annotations
@@ -31,15 +43,29 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._kernels_ops import _INTERNAL, _LOOP
+from ._kernels_ops import _INTERNAL, _LOOP, _gemm, _gemm_tn
 
-#: What _combine writes (numpy scalars: numba types them int64, not as literals).
-_SUM = np.int64(0)  # x + y
-_DIFF = np.int64(1)  # x - y
-_TWICE_SUM = np.int64(2)  # 2 (x + y)
-_TWICE_DIFF = np.int64(3)  # 2 (x - y)
-_NEG_DIFF = np.int64(4)  # -x - y
-#: Offsets of a block (numpy scalars, as above).
+#: Which product _mm forms (numpy scalars: numba types them int64, not as literals).
+_NN = np.int64(0)  # X Y
+_TN = np.int64(1)  # X' Y
+_NT = np.int64(2)  # X Y'
+#: What _combine writes.
+_COPY = np.int64(0)  # x
+_SUM = np.int64(1)  # x + y
+_DIFF = np.int64(2)  # x - y
+_TWICE_SUM = np.int64(3)  # 2 (x + y)
+_TWICE_DIFF = np.int64(4)  # 2 (x - y)
+_NEG_DIFF = np.int64(5)  # -x - y
+_QUAD_SUM = np.int64(6)  # X_xx + X_xh + X_hx + X_hh
+_QUAD_DIFF = np.int64(7)  # X_xx - X_xh - X_hx + X_hh
+_SYM = np.int64(8)  # (X + X') / 2
+_BLKDIAG = np.int64(9)  # blkdiag(X, 0)
+#: What _add_block adds (_COPY: X), _sum_products sums (_COPY: sum_ij X_ij Y_ij), _psd
+#: computes (_COPY: the solve).
+_ADD_SUM = np.int64(1)  # X + Y
+_TRACE = np.int64(1)  # tr(X Y)
+_INVERSE = np.int64(1)  # the inverse
+#: Index or offset 0.
 _ZERO = np.int64(0)
 
 
@@ -49,121 +75,135 @@ def _gemm_nt(a, b, out):
     np.dot(a, b.T, out)
 
 
-# --------------------------------------------------------------------------- blocks
 @numba.njit(**_LOOP)
-def _copy_block(X, r, c, out):
-    """out = X[r:r+k, c:c+l] for out (k, l)."""
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            out[i, j] = X[r + i, c + j]
+def _mm(X, i, Y, j, O, k, how):
+    """``Out_k = X_i Y_j`` (how = _NN), ``X_i' Y_j`` (_TN) or ``X_i Y_j'`` (_NT)."""
+    if how == _NN:
+        _gemm(X[i], Y[j], Out[k])
+    elif how == _TN:
+        _gemm_tn(X[i], Y[j], Out[k])
+    else:
+        _gemm_nt(X[i], Y[j], Out[k])
 
 
 @numba.njit(**_LOOP)
-def _combine(X, r0, c0, Y, r1, c1, how, out):
-    """out = x op y for the blocks x = X[r0:, c0:], y = Y[r1:, c1:] of out's shape; op
-    by how: _SUM, _DIFF, _TWICE_SUM, _TWICE_DIFF or _NEG_DIFF."""
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            x, y = X[r0 + i, c0 + j], Y[r1 + i, c1 + j]
+def _combine(X, i, r0, c0, Y, j, r1, c1, how, Out, k):
+    """``Out_k = x op y`` for the blocks ``x = X_i[r0:, c0:]``, ``y = Y_j[r1:, c1:]`` of
+    ``Out_k``'s shape, op by how (_COPY: x; _SUM, _DIFF, _TWICE_SUM, _TWICE_DIFF,
+    _NEG_DIFF); or, ignoring the offsets and Y, of the whole ``X_i``: _QUAD_SUM,
+    _QUAD_DIFF (``X_i`` (2n, 2n), ``Out_k`` (n, n)), _SYM, _BLKDIAG (``Out_k`` larger)."""
+    x, out = X[i], Out[k]
+    rows, cols = out.shape[0], out.shape[1]
+    if how == _QUAD_SUM or how == _QUAD_DIFF:
+        n = rows
+        for a in range(n):
+            for b in range(n):
+                if how == _QUAD_SUM:
+                    out[a, b] = x[a, b] + x[a, n + b] + x[n + a, b] + x[n + a, n + b]
+                else:
+                    out[a, b] = x[a, b] - x[a, n + b] - x[n + a, b] + x[n + a, n + b]
+        return
+    if how == _SYM:
+        for a in range(rows):
+            for b in range(cols):
+                out[a, b] = 0.5 * (x[a, b] + x[b, a])
+        return
+    if how == _BLKDIAG:
+        kr, kc = x.shape[0], x.shape[1]
+        for a in range(rows):
+            for b in range(cols):
+                out[a, b] = x[a, b] if a < kr and b < kc else 0.0
+        return
+    y = Y[j]
+    for a in range(rows):
+        for b in range(cols):
+            u = x[r0 + a, c0 + b]
+            if how == _COPY:
+                out[a, b] = u
+                continue
+            v = y[r1 + a, c1 + b]
             if how == _SUM:
-                out[i, j] = x + y
+                out[a, b] = u + v
             elif how == _DIFF:
-                out[i, j] = x - y
+                out[a, b] = u - v
             elif how == _TWICE_SUM:
-                out[i, j] = 2.0 * (x + y)
+                out[a, b] = 2.0 * (u + v)
             elif how == _TWICE_DIFF:
-                out[i, j] = 2.0 * (x - y)
+                out[a, b] = 2.0 * (u - v)
             else:
-                out[i, j] = -x - y
+                out[a, b] = -u - v
 
 
 @numba.njit(**_LOOP)
-def _quad(X, how, out):
-    """``X_xx + X_xh + X_hx + X_hh`` (how = _SUM) or ``X_xx - X_xh - X_hx + X_hh``
-    (_DIFF), summed left to right, for out (n, n)."""
-    n = out.shape[0]
+def _add_block(Out, k, r, c, X, i, Y, j, how):
+    """``Out_k[r:r+p, c:c+q] += X_i`` (how = _COPY) or ``+= (X_i + Y_j)`` (_ADD_SUM), for
+    ``X_i``, ``Y_j`` (p, q)."""
+    out, x, y = Out[k], X[i], Y[j]
+    for a in range(x.shape[0]):
+        for b in range(x.shape[1]):
+            if how == _COPY:
+                out[r + a, c + b] += x[a, b]
+            else:
+                out[r + a, c + b] += x[a, b] + y[a, b]
+
+
+@numba.njit(**_LOOP)
+def _sum_products(s, X, i, Y, j, how):
+    """``s + sum_ab X_i[a, b] Y_j[a, b]`` (how = _COPY; from ``s = 0``: ``np.sum(X_i *
+    Y_j)``) or ``s + tr(X_i Y)`` (_TRACE; ``Y`` the leading block of ``Y_j`` of
+    ``X_i``'s transposed shape), added to s entry by entry in the order of the
+    entries."""
+    x, y = X[i], Y[j]
+    for a in range(x.shape[0]):
+        for b in range(x.shape[1]):
+            if how == _COPY:
+                s += x[a, b] * y[a, b]
+            else:
+                s += x[a, b] * y[b, a]
+    return s
+
+
+@numba.njit(**_LOOP)
+def _fill_closed_loop(A, t, N, iBL, iKH, Out, k):
+    """``Out_k = F = [[A, -B L], [K H, A - B L - K H]]`` from ``A_t``, ``B L = N_iBL`` and
+    ``K H = N_iKH``."""
+    a, BL, KH, F = A[t], N[iBL], N[iKH], Out[k]
+    n = a.shape[0]
     for i in range(n):
         for j in range(n):
-            if how == _SUM:
-                out[i, j] = X[i, j] + X[i, n + j] + X[n + i, j] + X[n + i, n + j]
-            else:
-                out[i, j] = X[i, j] - X[i, n + j] - X[n + i, j] + X[n + i, n + j]
-
-
-@numba.njit(**_LOOP)
-def _add_block(out, r, c, X):
-    """out[r:r+k, c:c+l] += X for X (k, l)."""
-    for i in range(X.shape[0]):
-        for j in range(X.shape[1]):
-            out[r + i, c + j] += X[i, j]
-
-
-@numba.njit(**_LOOP)
-def _add_sum_block(out, r, c, X, Y):
-    """out[r:r+k, c:c+l] += (X + Y) for X, Y (k, l)."""
-    for i in range(X.shape[0]):
-        for j in range(X.shape[1]):
-            out[r + i, c + j] += X[i, j] + Y[i, j]
-
-
-@numba.njit(**_LOOP)
-def _sym_into(X, out):
-    """``out = (X + X') / 2``."""
-    k = X.shape[0]
-    for i in range(k):
-        for j in range(k):
-            out[i, j] = 0.5 * (X[i, j] + X[j, i])
-
-
-@numba.njit(**_LOOP)
-def _terminal(Q, P):
-    """``P = blkdiag(Q, 0)``."""
-    n = Q.shape[0]
-    for i in range(P.shape[0]):
-        for j in range(P.shape[1]):
-            P[i, j] = Q[i, j] if i < n and j < n else 0.0
-
-
-@numba.njit(**_LOOP)
-def _fill_closed_loop(A, BL, KH, F):
-    """``F = [[A, -B L], [K H, A - B L - K H]]`` from ``B L`` and ``K H``."""
-    n = A.shape[0]
-    for i in range(n):
-        for j in range(n):
-            F[i, j] = A[i, j]
+            F[i, j] = a[i, j]
             F[i, n + j] = -BL[i, j]
             F[n + i, j] = KH[i, j]
-            F[n + i, n + j] = A[i, j] - BL[i, j] - KH[i, j]
-
-
-# --------------------------------------------------------------------------- sums
-@numba.njit(**_LOOP)
-def _dot_add(c, X, Y):
-    """``c + sum_ij X_ij Y_ij``, added entry by entry in the order of the entries (from
-    ``c = 0``: ``np.sum(X * Y)``)."""
-    for i in range(X.shape[0]):
-        for j in range(X.shape[1]):
-            c += X[i, j] * Y[i, j]
-    return c
+            F[n + i, n + j] = a[i, j] - BL[i, j] - KH[i, j]
 
 
 @numba.njit(**_LOOP)
-def _trace_add(c, X, Y):
-    """``c + tr(X Y_k)``, ``Y_k`` the leading block of Y of X's transposed shape, added
-    entry by entry."""
-    for i in range(X.shape[0]):
-        for j in range(X.shape[1]):
-            c += X[i, j] * Y[j, i]
-    return c
+def _fill_system(Mm, iMt, iU, Nn, iZhh, iV, Out, k):
+    """``Out_k = S``, ``S[a n + b, c n + d] = Mt[a, c] Zhh[b, d] - U[a, c] V[b, d]`` with
+    ``Mt, U`` in Mm and ``Zhh, V`` in Nn: the (m n)-sized system of the block minimiser
+    (row-major dL)."""
+    Mt, U, Zhh, V, S = Mm[iMt], Mm[iU], Nn[iZhh], Nn[iV], Out[k]
+    m, n = Mt.shape[0], Zhh.shape[0]
+    for a in range(m):
+        for b in range(n):
+            for c in range(m):
+                for e in range(n):
+                    S[a * n + b, c * n + e] = Mt[a, c] * Zhh[b, e] - U[a, c] * V[b, e]
 
 
-# --------------------------------------------------------------------------- PSD solves
 @numba.njit(**_LOOP)
-def _scaled_cholesky(S, ridge, d, C):
-    """For a symmetric PSD ``S`` (N, N): the Jacobi scaling ``d`` (``1/sqrt(S_ii)``, 0
-    where ``S_ii`` is below ``ridge`` times the largest) and the lower Cholesky factor
-    ``C`` of ``d S d + ridge I`` (1 on the diagonal of the dropped variables)."""
+def _psd(Ss, si, ridge, how, flat, gi, xi, Xs, xk, Cs, ck, v):
+    """For a symmetric PSD ``S = Ss_si`` (N, N): ``x = flat_xi`` (N,), a solution of
+    ``S x = g``, ``g = flat_gi`` (how = _COPY), or ``Xs_xk`` (N, N), the inverse
+    (_INVERSE), regularised: Jacobi-scaled (``d = 1/sqrt(S_ii)``, 0 where ``S_ii`` is
+    below ``ridge`` times the largest), with ``ridge`` added to the scaled (unit)
+    diagonal (directions of relative curvature below it barely move; a variable of
+    negligible diagonal does not move), by the lower Cholesky factor ``C = Cs_ck`` of
+    ``d S d + ridge I`` (1 on the diagonal of the dropped variables).  v: four work
+    vectors (rows, at least N long); the result of the other kind is not touched."""
+    S, C = Ss[si], Cs[ck]
     N = S.shape[0]
+    d, b, y, col = v[0][:N], v[1][:N], v[2][:N], v[3][:N]
     top = 0.0
     for i in range(N):
         top = max(top, S[i, i])
@@ -175,70 +215,35 @@ def _scaled_cholesky(S, ridge, d, C):
             C[i, j] = 0.0
     for j in range(N):
         for i in range(j, N):
-            v = d[i] * S[i, j] * d[j]
+            s = d[i] * S[i, j] * d[j]
             if i == j:
-                v += ridge if d[i] > 0 else 1.0
-            for k in range(j):
-                v -= C[i, k] * C[j, k]
+                s += ridge if d[i] > 0 else 1.0
+            for q in range(j):
+                s -= C[i, q] * C[j, q]
             if i == j:
-                C[j, j] = np.sqrt(v) if v > 0 else np.sqrt(ridge)
+                C[j, j] = np.sqrt(s) if s > 0 else np.sqrt(ridge)
             else:
-                C[i, j] = v / C[j, j]
-
-
-@numba.njit(**_LOOP)
-def _cholesky_solve(C, b, y, x):
-    """``x`` with ``C C' x = b`` for a lower triangular ``C`` (y: work, as long as b)."""
-    N = b.shape[0]
-    for i in range(N):
-        v = b[i]
-        for k in range(i):
-            v -= C[i, k] * y[k]
-        y[i] = v / C[i, i]
-    for i in range(N - 1, -1, -1):
-        v = y[i]
-        for k in range(i + 1, N):
-            v -= C[k, i] * x[k]
-        x[i] = v / C[i, i]
-
-
-@numba.njit(**_LOOP)
-def _psd_solve(S, g, ridge, out, d, C, db, y, x):
-    """``out``, a solution of ``S out = g`` for a symmetric PSD ``S``: Jacobi-scaled, with
-    ``ridge`` added to the scaled (unit) diagonal (directions of relative curvature
-    below it barely move; a variable of negligible diagonal does not move).  d, db, y,
-    x (as long as g) and C (as S): work."""
-    _scaled_cholesky(S, ridge, d, C)
-    for i in range(g.shape[0]):
-        db[i] = d[i] * g[i]
-    _cholesky_solve(C, db, y, x)
-    for i in range(g.shape[0]):
-        out[i] = d[i] * x[i]
-
-
-@numba.njit(**_LOOP)
-def _pinv_psd(S, ridge, out, d, C, e, y, col):
-    """``out``, the inverse of a symmetric PSD ``S`` regularised as in :func:`_psd_solve`;
-    d, e, y, col (N,) and C (N, N): work."""
-    N = S.shape[0]
-    _scaled_cholesky(S, ridge, d, C)
-    for j in range(N):
-        e[j] = 0.0
-    for j in range(N):
-        e[j] = 1.0
-        _cholesky_solve(C, e, y, col)
-        e[j] = 0.0
+                C[i, j] = s / C[j, j]
+    solve = how == _COPY
+    g, x, X = flat[gi], flat[xi], Xs[xk]
+    for j in range(1 if solve else N):  # C C' col = b: b = d g, or the unit vector e_j
         for i in range(N):
-            out[i, j] = d[i] * col[i] * d[j]
-
-
-@numba.njit(**_LOOP)
-def _fill_system(Mt, Zhh, U, V, S):
-    """``S[a n + b, c n + d] = Mt[a, c] Zhh[b, d] - U[a, c] V[b, d]``: the (m n)-sized
-    system of the block minimiser (row-major dL)."""
-    m, n = Mt.shape[0], Zhh.shape[0]
-    for a in range(m):
-        for b in range(n):
-            for c in range(m):
-                for e in range(n):
-                    S[a * n + b, c * n + e] = Mt[a, c] * Zhh[b, e] - U[a, c] * V[b, e]
+            if solve:
+                b[i] = d[i] * g[i]
+            else:
+                b[i] = 1.0 if i == j else 0.0
+        for i in range(N):
+            s = b[i]
+            for q in range(i):
+                s -= C[i, q] * y[q]
+            y[i] = s / C[i, i]
+        for i in range(N - 1, -1, -1):
+            s = y[i]
+            for q in range(i + 1, N):
+                s -= C[q, i] * col[q]
+            col[i] = s / C[i, i]
+        for i in range(N):
+            if solve:
+                x[i] = d[i] * col[i]
+            else:
+                X[i, j] = d[i] * col[i] * d[j]

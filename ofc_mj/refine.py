@@ -186,9 +186,10 @@ class _Moments:
         self.Z[0] = np.block([[pr.S1 + X1, X1], [X1, X1]])
         self.P = np.empty_like(self.Z)
         self.work = kernels.work(n, pr.m, pr.p)
+        self.stacks = kernels.stacks(self.model)
 
     def _run(self, mode, L, K, gL=None, gK=None) -> float:
-        return kernels.run(self.model, mode, L, K, self.Z, self.P, self.work, gL, gK, RIDGE)
+        return kernels.run(self.stacks, mode, L, K, self.Z, self.P, self.work, gL, gK, RIDGE)
 
     def cost(self, L: np.ndarray, K: np.ndarray) -> float:
         """``J`` of the gains (and their moments into ``Z``)."""

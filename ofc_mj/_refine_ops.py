@@ -76,7 +76,7 @@ def _gemm_nt(a, b, out):
 
 
 @numba.njit(**_LOOP)
-def _mm(X, i, Y, j, O, k, how):
+def _mm(X, i, Y, j, Out, k, how):
     """``Out_k = X_i Y_j`` (how = _NN), ``X_i' Y_j`` (_TN) or ``X_i Y_j'`` (_NT)."""
     if how == _NN:
         _gemm(X[i], Y[j], Out[k])

@@ -35,10 +35,16 @@ that would let Python call it and without numba's reference counting.  The
 views ``X[i]`` are taken here, once per function, not at each call site (numba
 emits some forty LLVM instructions for a view, and the caller's compilation
 time grows with its code); the variants of a loop are options of one function,
-not functions of their own (each compiled function costs about 0.1 s).
+not functions of their own (each compiled function costs about 0.1 s).  The
+kernel passes the options as run-time values (:data:`OPTIONS`, an argument of
+the kernel), not as constants: with a constant option LLVM specialises the
+function to it and inlines it at the call site, which multiplies the kernel's
+code by the number of call sites.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -67,6 +73,33 @@ _TRACE = np.int64(1)  # tr(X Y)
 _INVERSE = np.int64(1)  # the inverse
 #: Index or offset 0.
 _ZERO = np.int64(0)
+
+
+class Options(NamedTuple):
+    """The options above, as the kernel takes them (at run time: module docstring)."""
+
+    NN: np.int64
+    TN: np.int64
+    NT: np.int64
+    COPY: np.int64
+    SUM: np.int64
+    DIFF: np.int64
+    TWICE_SUM: np.int64
+    TWICE_DIFF: np.int64
+    NEG_DIFF: np.int64
+    QUAD_SUM: np.int64
+    QUAD_DIFF: np.int64
+    SYM: np.int64
+    BLKDIAG: np.int64
+    ADD_SUM: np.int64
+    TRACE: np.int64
+    INVERSE: np.int64
+
+
+OPTIONS = Options(NN=_NN, TN=_TN, NT=_NT, COPY=_COPY, SUM=_SUM, DIFF=_DIFF, TWICE_SUM=_TWICE_SUM,
+                  TWICE_DIFF=_TWICE_DIFF, NEG_DIFF=_NEG_DIFF, QUAD_SUM=_QUAD_SUM,
+                  QUAD_DIFF=_QUAD_DIFF, SYM=_SYM, BLKDIAG=_BLKDIAG, ADD_SUM=_ADD_SUM,
+                  TRACE=_TRACE, INVERSE=_INVERSE)
 
 
 @numba.njit(**_INTERNAL)

@@ -15,8 +15,18 @@ process it times:
             and the forward and backward SolverError paths: zero when one
             specialisation per kernel serves them all;
 
-then counts the specialisations each dispatcher holds.  A second process on
-the same (now filled) cache times the load from the cache (``cached``).
+then, with the solver compiled, :mod:`ofc_mj.refine`'s kernels
+(:mod:`ofc_mj._refine_kernels`, :mod:`ofc_mj._refine_ops`):
+
+  refine    the first ``refine`` of :mod:`ofc_mj.sims.internal_noise`'s quick
+            task (n = 10, T = 60, internal noise 0.5): their cold compilation
+            (the refine itself takes tens of milliseconds);
+  refine_rest  further refines, gradients and joint moments that cover what
+            the kernel takes (every noise term or none, read-only gains):
+            zero when one specialisation serves them all;
+
+and counts the specialisations each dispatcher holds.  A second process on
+the same (now filled) cache times the loads from the cache (``cached``).
 The machine may be shared, so both the wall time and the process's CPU time
 are reported (the CPU time is what the compilation itself costs; the wall time
 also counts waiting for the cores).
@@ -79,8 +89,29 @@ for A, S1 in ((1e200 * np.eye(n), np.eye(n)), (1e120 * np.eye(n), None)):
     except SolverError:
         pass
 t3, c3 = time.perf_counter(), time.process_time()
+import dataclasses
+from ofc_mj import _refine_kernels, _refine_ops
+from ofc_mj.refine import gradient, joint_moments, refine
+from ofc_mj.sims import internal_noise
+cfg = internal_noise.Config.quick()
+task = internal_noise.build_task(cfg, 0.5).problem
+start = solve(task)
+t4, c4 = time.perf_counter(), time.process_time()
+refine(task, start, tol=cfg.tol)
+t5, c5 = time.perf_counter(), time.process_time()
+bare = dataclasses.replace(tv, C=None, C0=None, D=None, D0=None, E0=None, S1=None)
+for pr in (tv, ti, bare):
+    sol = solve(pr)
+    L, K = sol.L.copy(), sol.K.copy()
+    L.flags.writeable = K.flags.writeable = False
+    gradient(pr, L, K)
+    joint_moments(pr, L, K)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        refine(pr, sol, max_iter=4)
+t6, c6 = time.perf_counter(), time.process_time()
 specs = {{}}
-for mod in (_kernels, _kernels_ops):
+for mod in (_kernels, _kernels_ops, _refine_kernels, _refine_ops):
     for name in dir(mod):
         d = getattr(mod, name)
         if (hasattr(d, "overloads") and getattr(d, "__module__", None) == mod.__name__
@@ -88,7 +119,8 @@ for mod in (_kernels, _kernels_ops):
             specs[mod.__name__.rsplit(".", 1)[1] + "." + name] = len(d.overloads)
 print(json.dumps(dict(import_wall=t1 - t0, import_cpu=c1 - c0, compile_wall=t2 - t1,
                       compile_cpu=c2 - c1, rest_wall=t3 - t2, rest_cpu=c3 - c2,
-                      specialisations=specs)))
+                      refine_wall=t5 - t4, refine_cpu=c5 - c4, refine_rest_wall=t6 - t5,
+                      refine_rest_cpu=c6 - c5, specialisations=specs)))
 """
 
 
@@ -128,10 +160,16 @@ def main(argv=None) -> dict:
             "compile_cpu",
             "rest_wall",
             "rest_cpu",
+            "refine_wall",
+            "refine_cpu",
+            "refine_rest_wall",
+            "refine_rest_cpu",
         )
     }
     res["cached_compile_wall"] = med(cached, "compile_wall")
     res["cached_compile_cpu"] = med(cached, "compile_cpu")
+    res["cached_refine_wall"] = med(cached, "refine_wall")
+    res["cached_refine_cpu"] = med(cached, "refine_cpu")
     res["specialisations"] = cold[-1]["specialisations"]
     res["repeat"] = args.repeat
     print(
@@ -143,6 +181,13 @@ def main(argv=None) -> dict:
         f"the covering set of further solves {res['rest_wall']:.2f} s wall "
         f"({res['rest_cpu']:.2f} s CPU); from the filled cache "
         f"{res['cached_compile_wall']:.2f} s wall ({res['cached_compile_cpu']:.2f} s CPU)"
+    )
+    print(
+        f"cold compile of refine's kernels (the solver compiled): {res['refine_wall']:.1f} s "
+        f"wall, {res['refine_cpu']:.1f} s CPU; the covering set of further calls "
+        f"{res['refine_rest_wall']:.2f} s wall ({res['refine_rest_cpu']:.2f} s CPU); from the "
+        f"filled cache {res['cached_refine_wall']:.2f} s wall ({res['cached_refine_cpu']:.2f} s "
+        f"CPU)"
     )
     specs = res["specialisations"]
     many = {k: v for k, v in specs.items() if v > 1}

@@ -207,6 +207,28 @@ def test_monte_carlo_of_refined_gains_agrees_with_their_cost_mujoco():
     assert abs(mj.cost_mean - r.cost) < MC_SE * mj.cost_sem
 
 
+
+def test_one_compiled_specialisation_serves_every_call():
+    """The kernel and its leaves are compiled once: every noise term or none, read-only
+    gains, each pass (moments, adjoint with and without the gradient, both sweeps)."""
+    from ofc_mj import _refine_kernels, _refine_ops
+
+    full = random_problem(10)
+    bare = dataclasses.replace(full, C=None, C0=None, D=None, D0=None, E0=None, S1=None)
+    for pr in (full, bare):
+        sol = solve(pr)
+        L, K = sol.L.copy(), sol.K.copy()
+        L.flags.writeable = K.flags.writeable = False
+        gradient(pr, L, K)
+        joint_moments(pr, L, K)
+        refine(pr, sol)
+    assert len(_refine_kernels._refine_kernel.signatures) == 1
+    for module in (_refine_kernels, _refine_ops):
+        for name, dispatcher in vars(module).items():
+            if hasattr(dispatcher, "signatures"):  # (a leaf loaded with the kernel has none)
+                assert len(dispatcher.signatures) <= 1, (module.__name__, name)
+
+
 # ------------------------------------------------------------------------------ errors
 def test_errors():
     pr = random_problem(0)

@@ -392,6 +392,9 @@ def run(model: tuple, mode: np.int64, L: np.ndarray, K: np.ndarray, Z: np.ndarra
             raise ValueError("a sweep changes L and K in place: C-contiguous writable float64")
     else:
         L, K = _writable(L), _writable(K)
+    for G in (gL, gK):
+        if G is not None and _writable(G) is not G:
+            raise ValueError("the gradient is written in place: C-contiguous writable float64")
     gL = L if gL is None else gL
     gK = K if gK is None else gK
     return float(_refine_kernel(model, L, K, Z, P, gL, gK, np.int64(mode), float(ridge), w,

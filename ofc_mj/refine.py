@@ -110,9 +110,10 @@ are NaN: for gains other than ``solve``'s the cost to go is a quadratic form in
 start: when no iteration lowers the cost beyond rounding (:data:`ROUNDING`), the
 start's gains are returned unchanged.
 
-The recursions are numba-compiled (:mod:`ofc_mj._refine_kernels`, cached on disk
-after the first call) and run with one BLAS thread (products of ``2n``-sized
-matrices, where BLAS threads only contend).
+The recursions are one numba-compiled kernel (:mod:`ofc_mj._refine_kernels`, a pass
+per call: moments, adjoint, sweeps; about 5 s to compile in a fresh installation,
+cached on disk after the first call) and run with one BLAS thread (products of
+``2n``-sized matrices, where BLAS threads only contend).
 """
 
 from __future__ import annotations
@@ -189,6 +190,7 @@ class _Moments:
         self.stacks = kernels.stacks(self.model)
 
     def _run(self, mode, L, K, gL=None, gK=None) -> float:
+        """One pass of the kernel (``mode``: :mod:`ofc_mj._refine_kernels`) on the gains."""
         return kernels.run(self.stacks, mode, L, K, self.Z, self.P, self.work, gL, gK, RIDGE)
 
     def cost(self, L: np.ndarray, K: np.ndarray) -> float:

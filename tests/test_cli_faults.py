@@ -189,6 +189,13 @@ def test_the_refine_warm_up_compiles_what_a_real_refine_runs():
     assert entries() == warmed  # nothing new to compile
 
 
+def test_the_refine_warm_up_leaves_the_solver_to_the_parent():
+    # the worker warming refine must not compile the solver too, beside the parent
+    code = ("from ofc_mj.sims import framework; framework.compile_refine(); "
+            "from ofc_mj import _kernels; assert not _kernels._solve_kernel.signatures")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+
+
 def test_an_unexpected_error_is_one_line_without_traceback(monkeypatch, capsys):
     def boom(args):
         raise RuntimeError("something unexpected\nsecond line")

@@ -46,6 +46,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses
 import time
+import types
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -257,9 +258,10 @@ def compile_refine() -> float:
     problem = Problem(A, np.array([[0.0], [0.01]]), np.eye(2), Q, 1e-4 * np.ones((1, 1)),
                       C=0.1 * np.ones((1, 1, 1)), D0=0.1 * np.eye(2), E0=0.05 * np.eye(2),
                       x1=np.array([1.0, 0.0]))
-    with warnings.catch_warnings():  # three iterations compile everything; no result kept
-        warnings.simplefilter("ignore")
-        refine(problem, max_iter=3)
+    start = types.SimpleNamespace(L=np.zeros((3, 1, 2)), K=np.zeros((3, 2, 2)))  # not solve's:
+    with warnings.catch_warnings():  # the solver compiles elsewhere; three iterations
+        warnings.simplefilter("ignore")  # compile everything, no result kept
+        refine(problem, start, max_iter=3)
     return time.perf_counter() - t0
 
 

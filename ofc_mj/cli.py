@@ -210,8 +210,9 @@ def _compile_first(quiet: bool, executor=None) -> None:
 
     The solver's here, before any other worker exists (workers forked later
     inherit them; the others load them from numba's cache); on a local process
-    pool, ``refine``'s at the same time in its first worker, so that on two
-    cores the two compilations of a fresh installation overlap.
+    pool, ``refine``'s and the closed loop's at the same time, one in each of
+    its first workers, so that on two cores a fresh installation's compilations
+    overlap (and no two processes compile the same kernels).
     """
     import concurrent.futures as cf
 
@@ -226,14 +227,17 @@ def _compile_first(quiet: bool, executor=None) -> None:
     if timer is not None:
         timer.start()
     t0 = time.perf_counter()
-    refining = (executor.submit(framework.compile_refine)
-                if isinstance(executor, cf.ProcessPoolExecutor) else None)
+    beside = ([executor.submit(framework.compile_refine),
+               executor.submit(framework.compile_physics)]
+              if isinstance(executor, cf.ProcessPoolExecutor) else [])
     try:
         seconds = framework.compile_solver()
-        if refining is not None:
+        if not beside:
+            framework.compile_physics()  # here, before any worker imports it
+        for future in beside:
             try:
-                refining.result()
-            except Exception:  # noqa: BLE001 - a simulation needing refine reports it
+                future.result()
+            except Exception:  # noqa: BLE001 - a simulation needing them reports it
                 pass
     finally:
         if timer is not None:
@@ -241,7 +245,7 @@ def _compile_first(quiet: bool, executor=None) -> None:
     total = time.perf_counter() - t0
     if not quiet and total > 1.5:
         print(f"ofc-mj: kernels compiled in {total:.1f} s (the solver's {seconds:.1f} s"
-              + (", refine's beside it" if refining is not None else "") + ")",
+              + (", refine's and the closed loop's beside it" if beside else "") + ")",
               file=sys.stderr)
 
 

@@ -150,7 +150,7 @@ def test_the_first_compile_is_announced(monkeypatch, capsys):
     assert "kernels compiled in 2.0 s (the solver's 2.0 s)" in err
 
 
-def _slow_refine_compile():
+def _slow_compile():
     time.sleep(2.0)
     return 2.0
 
@@ -161,12 +161,14 @@ def test_refine_compiles_in_a_worker_beside_the_solver(monkeypatch, capsys):
     from ofc_mj.sims import framework
 
     monkeypatch.setattr(framework, "compile_solver", lambda: time.sleep(2.0) or 2.0)
-    monkeypatch.setattr(framework, "compile_refine", _slow_refine_compile)
+    monkeypatch.setattr(framework, "compile_refine", _slow_compile)
+    monkeypatch.setattr(framework, "compile_physics", _slow_compile)
     t0 = time.perf_counter()
     with cf.ProcessPoolExecutor(2) as pool:
         cli._compile_first(quiet=False, executor=pool)
     assert time.perf_counter() - t0 < 3.9  # side by side, not one after the other
-    assert "(the solver's 2.0 s, refine's beside it)" in capsys.readouterr().err
+    assert ("(the solver's 2.0 s, refine's and the closed loop's beside it)"
+            in capsys.readouterr().err)
 
 
 def test_the_refine_warm_up_compiles_what_a_real_refine_runs():

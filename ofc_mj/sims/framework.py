@@ -64,6 +64,7 @@ __all__ = [
     "PaperRow",
     "SimSpec",
     "SimulationError",
+    "compile_physics",
     "compile_refine",
     "compile_solver",
     "run_named",
@@ -241,6 +242,18 @@ def compile_solver() -> float:
                       x1=np.array([1.0, 0.0]))
     controller.solve(problem)
     _COMPILED = True
+    return time.perf_counter() - t0
+
+
+def compile_physics() -> float:
+    """Compile (or load from numba's cache) the closed loop's kernels in this process (they
+    compile when their modules are imported: the MuJoCo loop's element-wise steps and the
+    activation callback); the seconds it took."""
+    import importlib
+
+    t0 = time.perf_counter()
+    for module in ("ofc_mj.physics", "ofc_mj._actdyn_cfunc"):
+        importlib.import_module(module)
     return time.perf_counter() - t0
 
 

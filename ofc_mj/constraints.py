@@ -127,7 +127,10 @@ def linear(
             f"coeffs must have shape (k, {index.size}) (one column per index), got {coeffs.shape}"
         )
     D = np.zeros((coeffs.shape[0], nx))
-    np.add.at(D, (slice(None), index), coeffs)
+    if np.unique(index).size == index.size:
+        D[:, index] += coeffs  # (as np.add.at, which is slow, for distinct entries)
+    else:
+        np.add.at(D, (slice(None), index), coeffs)  # repeated entries add up
     return Constraint(step, D, target, scale)
 
 

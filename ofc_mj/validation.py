@@ -57,13 +57,12 @@ def _range_text(low, high, low_open: bool, high_open: bool) -> str:
 
 def integer(name: str, value: Any, *, low: int | None = None, high: int | None = None) -> int:
     """``value`` as an ``int`` in ``[low, high]`` (numpy integers accepted, bools refused)."""
-    bounds = _range_text(low, high, False, False)
-    expected = "an integer" + (f" {bounds}" if bounds else "")
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {describe(value)}")
     v = int(value)
     if (low is not None and v < low) or (high is not None and v > high):
-        raise ValueError(f"{name} must be {expected}, got {v}")
+        bounds = _range_text(low, high, False, False)  # (the message only when it fails)
+        raise ValueError(f"{name} must be an integer {bounds}, got {v}")
     return v
 
 
@@ -80,15 +79,12 @@ def real(
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {describe(value)}")
     v = float(value)
-    bounds = _range_text(low, high, low_open, high_open)
+    if (math.isfinite(v) and (low is None or not (v < low or (low_open and v == low)))
+            and (high is None or not (v > high or (high_open and v == high)))):
+        return v
+    bounds = _range_text(low, high, low_open, high_open)  # (the message only when it fails)
     expected = "a finite real number" + (f" {bounds}" if bounds else "")
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be {expected}, got {v}")
-    if low is not None and (v < low or (low_open and v == low)):
-        raise ValueError(f"{name} must be {expected}, got {v:g}")
-    if high is not None and (v > high or (high_open and v == high)):
-        raise ValueError(f"{name} must be {expected}, got {v:g}")
-    return v
+    raise ValueError(f"{name} must be {expected}, got {v if not math.isfinite(v) else f'{v:g}'}")
 
 
 def choice(name: str, value: Any, options: Sequence[Any]) -> Any:

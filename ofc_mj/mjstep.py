@@ -131,18 +131,20 @@ class BatchStepper:
         if self.warning.any():
             raise StepError("MuJoCo warning in mj_forward", np.nonzero(self.warning.any(axis=1))[0])
 
-    def step(self, ctrl: np.ndarray) -> None:
+    def step(self, ctrl: np.ndarray | None = None) -> None:
         """One ``mj_step`` of every trial under ``ctrl`` (nsim, nu); StepError on failure.
 
-        On the Python path the ``user`` activations are then advanced exactly
-        (module docstring); on the compiled path the step did it.
+        ``ctrl`` None: the controls already written into :attr:`ctrl`.  On the
+        Python path the ``user`` activations are then advanced exactly (module
+        docstring); on the compiled path the step did it.
         """
-        self.ctrl[:] = ctrl
+        if ctrl is not None:
+            self.ctrl[:] = ctrl
         if self.compiled and mujoco.get_mjcb_act_dyn() is not self._callback:
             self._leave_compiled("mjcb_act_dyn was changed while the batch was open")
         keep = self.user.size and not (self.compiled and self._stepped)
         if keep:
-            act_t = self.act.copy()
+            act_t, ctrl = self.act.copy(), self.ctrl.copy()
         try:
             self.batch.step()
         except mujoco.batch.SimulationError as exc:

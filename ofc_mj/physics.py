@@ -36,9 +36,12 @@ Batching.  All trials advance together in one :class:`mujoco.batch.Batch`
 (C threads; results do not depend on the thread count), stepped by
 :meth:`ofc_mj.mjstep.BatchStepper.step` (the second-order filters' activations
 advanced exactly, as ``mj_step`` with their callback: tested against a
-single-``MjData`` loop); the estimator is vectorised over trials.  The noise
-terms are those of :mod:`ofc_mj.noise`, added term by term, and the buffer's
-slots are those of :class:`ofc_mj.delay.BufferLayout`.
+single-``MjData`` loop); the estimator is vectorised over trials
+(:mod:`ofc_mj.physics_loop`: one BLAS product per term for all trials, on
+single-threaded BLAS, the element loops compiled, on time-first blocks of steps
+that a helper thread copies to the trajectories, :mod:`ofc_mj.physics_blocks`).
+The noise terms are those of :mod:`ofc_mj.noise`, added term by term in its
+order, and the buffer's slots are those of :class:`ofc_mj.delay.BufferLayout`.
 
 Throwing.  With ``TaskProblem.release = r`` the ball's joints are set to the
 hand's at ``x_1`` and after every step up to ``x_r`` (what
@@ -54,30 +57,23 @@ exception (``exc.partial``).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import functools
 import os
-from typing import TYPE_CHECKING, NoReturn
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from ofc_mj import mjstep, validation
 from ofc_mj.actdyn import no_python_act_dyn
-from ofc_mj.delay import BufferLayout
 from ofc_mj.errors import FieldsError
-from ofc_mj.noise import (
-    Noise,
-    RngLike,
-    add_sensor_noise,
-    check_n_trials,
-    draw_noise,
-    estimator_term,
-    initial_states,
-    noisy_control,
-    process_term,
-    resolve_noise,
-)
+from ofc_mj.noise import Noise, RngLike, check_n_trials, draw_noise, resolve_noise
+from ofc_mj.physics_loop import ClosedLoop
 from ofc_mj.problem import Problem
 from ofc_mj.simulate import SupportsGains, Trajectories, check_gains, simulate
 from ofc_mj.tasks import TaskProblem
@@ -118,17 +114,6 @@ class PhysicsError(FieldsError, RuntimeError):
             f"MuJoCo closed loop failed in trial {self.trial}{more} at step {self.step} "
             f"(from x_{self.step} to x_{self.step + 1}): {reason}"
         )
-
-
-def _cost(problem: Problem, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """``sum_t x_t' Q_t x_t + sum_t u_t' R_t u_t`` per trial, over the steps given."""
-    S = x.shape[1]
-    cost = np.zeros(x.shape[0])
-    for t in np.nonzero(np.any(problem.Q[:S] != 0, axis=(1, 2)))[0]:
-        cost += np.sum((x[:, t] @ problem.Q[t]) * x[:, t], axis=1)
-    for t in range(S - 1):
-        cost += np.sum((u[:, t] @ problem.R[t]) * u[:, t], axis=1)
-    return cost
 
 
 # ------------------------------------------------------------------------ validation
@@ -198,167 +183,6 @@ def _check_belief(problem: Problem, belief: Problem) -> Problem:
     return belief
 
 
-# ------------------------------------------------------------------------ the loop
-@dataclasses.dataclass(frozen=True)
-class _Ball:
-    """The ball's joints and the hand's they copy while held (qpos, qvel indices)."""
-
-    ball_q: np.ndarray
-    ball_v: np.ndarray
-    hand_q: np.ndarray
-    hand_v: np.ndarray
-
-    @classmethod
-    def of(cls, tp: TaskProblem) -> _Ball:
-        nv, plant = tp.plant.model.nv, tp.plant
-        ball_q = np.asarray(plant.ball_position_index, dtype=int)
-        ball_v = np.asarray(plant.ball_velocity_index, dtype=int) - nv
-        return cls(
-            ball_q=ball_q,
-            ball_v=ball_v,
-            hand_q=np.asarray(plant.position_index, dtype=int)[: ball_q.size],
-            hand_v=np.asarray(plant.velocity_index, dtype=int)[: ball_v.size] - nv,
-        )
-
-    def hold(self, sim: mjstep.BatchStepper) -> None:
-        """Put the ball on the hand (positions and velocities) in every trial."""
-        sim.qpos[:, self.ball_q] = sim.qpos[:, self.hand_q]
-        sim.qvel[:, self.ball_v] = sim.qvel[:, self.hand_v]
-
-
-class _ClosedLoop:
-    """The outputs of a run, filled step by step, and the faults that stop it."""
-
-    def __init__(self, tp: TaskProblem, L: np.ndarray, K: np.ndarray, noise: Noise, *,
-                 belief: Problem | None = None, perturbation: Perturbation | None = None,
-                 ) -> None:
-        prob = tp.problem
-        self.belief = prob if belief is None else _check_belief(prob, belief)
-        self.perturbation = perturbation
-        N, T, n, m, p = noise.n_trials, prob.T, prob.n, prob.m, prob.p
-        self.tp, self.problem, self.L, self.K, self.noise = tp, prob, L, K, noise
-        self.nv, self.nx = tp.plant.model.nv, tp.nx
-        self.sidx = np.asarray(tp.sensor_index, dtype=int)
-        self.buffer: BufferLayout = tp.buffer_layout
-        self.ball = _Ball.of(tp) if tp.release is not None else None
-        self.x = np.empty((N, T, n))
-        self.xhat = np.empty((N, T, n))
-        self.u = np.empty((N, T - 1, m))
-        self.y = np.empty((N, T - 1, p))
-        # per-step work arrays
-        self.ut = np.empty((N, m))
-        self.ct = np.empty((N, m))
-        self.x_next = np.empty((N, n))
-        self.h_next = np.empty((N, n))
-        self.innov = np.empty((N, p))
-
-    def fault(self, reason: str, trials: ArrayLike, t: int) -> NoReturn:
-        """Raise for step index t (0-based): valid states x[:, :t+1], controls u[:, :t]."""
-        xs, us = self.x[:, : t + 1], self.u[:, :t]
-        with np.errstate(all="ignore"):
-            cost = _cost(self.problem, xs, us)
-        partial = Trajectories(
-            x=xs.copy(), xhat=self.xhat[:, : t + 1].copy(), u=us.copy(),
-            y=self.y[:, :t].copy(), cost=cost,
-        )
-        raise PhysicsError(reason, trials=trials, step=t + 1, partial=partial)
-
-    def start(self, sim: mjstep.BatchStepper) -> None:
-        """``x~_1`` in the batch: plant state, ball in the hand, buffer of the sensors of x_1."""
-        nv, nx, x = self.nv, self.nx, self.x
-        x[:, 0] = initial_states(self.problem, self.noise)
-        self.xhat[:, 0] = self.belief.x1
-        sim.set_state(x[:, 0, :nv], x[:, 0, nv : 2 * nv], x[:, 0, 2 * nv : nx])
-        if self.ball is not None:  # the ball starts in the hand
-            self.ball.hold(sim)
-            x[:, 0, self.ball.ball_q] = sim.qpos[:, self.ball.ball_q]
-            x[:, 0, nv + self.ball.ball_v] = sim.qvel[:, self.ball.ball_v]
-        try:
-            sim.forward()
-        except mjstep.StepError as exc:
-            self.fault(f"{exc.reason} at x_1", exc.trials, 0)
-        if self.buffer.d:  # every slot: sensors of x_1
-            x[:, 0, self.buffer.slice] = np.tile(sim.sensordata[:, self.sidx], (1, self.buffer.d))
-
-    def _plant_step(self, sim: mjstep.BatchStepper, t: int) -> None:
-        """``u_t``, the noisy ``ctrl``, one MuJoCo step, the held ball, ``C0 xi_t``."""
-        ut, ct = self.ut, self.ct
-        np.matmul(self.xhat[:, t], self.L[t].T, out=ut)
-        np.negative(ut, out=ut)
-        noisy_control(self.problem.C, self.noise.eps[:, t], ut, out=ct)
-        if not np.isfinite(ct).all():  # the rows only when something is wrong (cheaper)
-            self.fault("non-finite control", np.nonzero(~np.all(np.isfinite(ct), axis=1))[0], t)
-        if self.perturbation is not None:  # the field's force of x_t (ofc_mj.fields)
-            self.perturbation.apply_force(sim)
-        try:
-            sim.step(ct)
-        except mjstep.StepError as exc:
-            self.fault(exc.reason, exc.trials, t)
-        if self.ball is not None and t + 2 <= self.tp.release:  # x_{t+2} still holds the ball
-            self.ball.hold(sim)
-        C0, nv, nx = self.problem.C0, self.nv, self.nx
-        if C0.shape[1]:
-            dx = process_term(C0[:nx], self.noise.xi[:, t])
-            sim.qpos += dx[:, :nv]
-            sim.qvel += dx[:, nv : 2 * nv]
-            sim.act += dx[:, 2 * nv :]
-
-    def _reading(self, s_t: np.ndarray, t: int) -> None:
-        """``y_t`` into ``innov``: the (delayed) actual reading plus the sensory noise."""
-        xt, noise, prob = self.x[:, t], self.noise, self.problem
-        np.copyto(self.innov, xt[:, self.buffer.oldest] if self.buffer.d else s_t)
-        add_sensor_noise(self.innov, prob.D, prob.D0, noise.eps_y[:, t], noise.omega[:, t], xt)
-
-    def _next_state(self, sim: mjstep.BatchStepper, s_t: np.ndarray, t: int) -> None:
-        """``x~_{t+1}``: the batch's plant state, constants carried, the buffer shifted."""
-        nv, nx, nz, buf = self.nv, self.nx, self.buffer.n, self.buffer
-        xt, xn = self.x[:, t], self.x_next
-        xn[:, :nv] = sim.qpos
-        xn[:, nv : 2 * nv] = sim.qvel
-        xn[:, 2 * nv : nx] = sim.act
-        xn[:, nx:nz] = xt[:, nx:nz]
-        if buf.d:
-            xn[:, buf.shift_target] = xt[:, buf.shift_source]
-            xn[:, buf.newest] = s_t
-
-    def _estimate(self, t: int) -> None:
-        """``xhat_{t+1} = A xhat + B u + K (y - H xhat) + E0 eta`` (``innov`` holds ``y_t``)."""
-        prob, ht, h_next, innov = self.belief, self.xhat[:, t], self.h_next, self.innov
-        innov -= ht @ prob.H[t].T
-        np.matmul(ht, prob.A[t].T, out=h_next)
-        h_next += self.ut @ prob.B[t].T
-        h_next += innov @ self.K[t].T
-        if prob.E0.shape[1]:
-            h_next += estimator_term(prob.E0, self.noise.eta[:, t])
-
-    def step(self, sim: mjstep.BatchStepper, t: int) -> None:
-        """Step index ``t`` (0-based): from ``(x~_t, xhat_t)`` to ``(x~_{t+1}, xhat_{t+1})``."""
-        self._plant_step(sim, t)
-        s_t = sim.sensordata[:, self.sidx]  # sensors of x_t
-        if self.perturbation is not None:  # what the sensors deliver (ofc_mj.fields)
-            s_t = self.perturbation.see(s_t)
-        self._reading(s_t, t)
-        self.y[:, t] = self.innov
-        self.u[:, t] = self.ut
-        self._next_state(sim, s_t, t)
-        self._estimate(t)
-        for what, arr in (("state", self.x_next), ("estimate", self.h_next)):
-            if not np.isfinite(arr).all():
-                bad = ~np.all(np.isfinite(arr), axis=1)
-                self.fault(f"non-finite {what} x_{t + 2}", np.nonzero(bad)[0], t)
-        self.x[:, t + 1] = self.x_next
-        self.xhat[:, t + 1] = self.h_next
-
-    def result(self) -> Trajectories:
-        """The trajectories with their costs (a fault if a cost overflowed)."""
-        with np.errstate(over="ignore", invalid="ignore"):
-            cost = _cost(self.problem, self.x, self.u)
-        if not np.all(np.isfinite(cost)):
-            bad = np.nonzero(~np.isfinite(cost))[0]
-            self.fault("the cost overflowed", bad, self.problem.T - 1)
-        return Trajectories.handed_over(self.x, self.xhat, self.u, self.y, cost)
-
-
 def run(
     task_problem: TaskProblem | IlqgResult,
     solution: SupportsGains | None = None,
@@ -408,18 +232,40 @@ def run(
     noise = resolve_noise(tp.problem, n_trials=n_trials, rng=rng, noise=noise)
     nthread = _check_nthread(nthread, noise.n_trials)
     _check_plant_fits(tp)
-    loop = _ClosedLoop(tp, L, K, noise, belief=belief, perturbation=perturbation)
+    belief = tp.problem if belief is None else _check_belief(tp.problem, belief)
     # BLAS threads on these (N, n) x (n, n) products only contend with the
     # batch's stepping threads: one BLAS thread runs the loop 4x faster here.
     with (
+        _helper(noise.n_trials, nthread) as pool,
         mjstep.open_batch(tp.plant.model, noise.n_trials, nthread) as sim,
-        threadpool_limits(limits=1, user_api="blas"),
+        _blas_controller().limit(limits=1, user_api="blas"),
         np.errstate(over="ignore", invalid="ignore"),
     ):
-        loop.start(sim)
-        for t in range(tp.problem.T - 1):
-            loop.step(sim, t)
+        loop = ClosedLoop(tp, L, K, noise, belief=belief, perturbation=perturbation, pool=pool)
+        try:
+            loop.start(sim)
+            for t in range(tp.problem.T - 1):
+                loop.step(sim, t)
+        finally:
+            loop.release()
     return loop.result()
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    """threadpoolctl's view of the loaded BLAS libraries (found once per process)."""
+    return ThreadpoolController()
+
+
+@contextlib.contextmanager
+def _helper(n_trials: int, nthread: int) -> Iterator[ThreadPoolExecutor | None]:
+    """One worker thread for the loop's block copies when the batch has several threads
+    (it copies while the loop goes on, on the core the stepping leaves idle between steps)."""
+    if nthread < 2 or n_trials < 2 * SIMS_PER_THREAD:
+        yield None
+        return
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ofc_mj-physics") as pool:
+        yield pool
 
 
 # ------------------------------------------------------------------------------ compare

@@ -1,11 +1,13 @@
 r"""Operator products, gain solves and element loops of the solver's passes (numba).
 
 An :class:`Operator` stands for a stack of matrices ``M_t`` (``A_t``, ``B_t``,
-``H_t`` or a transpose): ``M`` (s, rows, cols) and its transposes ``MT``, with
-``s = 1`` for a time-invariant ``M`` (slice 0 serves every ``t``) and
-``s = T - 1`` otherwise.  When ``sparse``, ``M_t`` is also held in compressed
-sparse row form: ``ptr`` (s, rows + 1) and ``idx`` (s, max nnz), unsigned 64-bit,
-and ``val`` (s, max nnz).
+``H_t`` or a transpose), ``rows x cols`` each, with ``s = 1`` slices for a
+time-invariant one (slice 0 serves every ``t``) and ``s = T - 1`` otherwise, in
+two arrays: ``F`` (s, w + 2 rows cols) holds each ``M_t`` and then ``M_t'``,
+row-major, after ``w`` entries ``val``; when ``sparse``, ``M_t`` is also held in
+compressed sparse row form, ``csr`` (s, rows + 1 + w), unsigned 64-bit: the row
+pointers ``ptr`` and then the column indices ``idx`` of the nonzero values
+``val`` (``w``: the largest slice's nonzero entries; 0 when dense).
 The products with an operator at step ``t``::
 
     op_mul:      out  = M_t X            (part: all, or only out[i, k >= i])
@@ -35,8 +37,11 @@ constant would be typed as a literal and make a specialisation of its own.  The
 element loops of the passes live here too, so that the kernel is a sequence of
 calls: numba's code for one array element
 access is some forty LLVM instructions, and the size of the kernel's code is
-what its compilation time grows with.  ``cache=True``: numba keys each cached
-function on its own source file only, so after editing this module delete the
+what its compilation time grows with.  An operator is two arrays (and three
+scalars) rather than six: numba passes every array as some ten values, at each
+call site of the kernel and in the wrapper that unboxes its arguments.
+``cache=True``: numba keys each cached function on its own source file only, so
+after editing this module delete the
 ``__pycache__`` of the package (the kernel of :mod:`ofc_mj._kernels` holds
 compiled copies of these functions).
 """
@@ -62,14 +67,36 @@ _LOOP = dict(_INTERNAL, _nrt=False)
 
 
 class Operator(NamedTuple):
-    """A stack M_t (see the module docstring) as the kernels take it."""
+    """A stack M_t (see the module docstring) as the kernels take it: csr (1, 1) when
+    dense."""
 
     sparse: bool
-    ptr: np.ndarray
-    idx: np.ndarray
-    val: np.ndarray
-    M: np.ndarray
-    MT: np.ndarray
+    rows: int
+    cols: int
+    csr: np.ndarray
+    F: np.ndarray
+
+
+@numba.njit(inline="always")
+def _slice(op, t):
+    """The slice of the operator serving step t (0 when it is time-invariant)."""
+    return t if op.F.shape[0] > 1 else 0
+
+
+@numba.njit(inline="always")
+def _dense(op, t):
+    """M_t, a (rows, cols) view of F."""
+    r, c = op.rows, op.cols
+    w = op.F.shape[1] - 2 * r * c
+    return op.F[_slice(op, t), w : w + r * c].reshape((r, c))
+
+
+@numba.njit(inline="always")
+def _dense_T(op, t):
+    """M_t', a (cols, rows) view of F."""
+    r, c = op.rows, op.cols
+    w = op.F.shape[1] - r * c
+    return op.F[_slice(op, t), w : w + r * c].reshape((c, r))
 
 
 @numba.njit(**_LOOP)
@@ -79,17 +106,19 @@ def _fill_csr(op):
     the order of their columns."""
     if not op.sparse:
         return
-    M, ptr, idx, val = op.M, op.ptr, op.idx, op.val
-    for t in range(M.shape[0]):
-        ptr[t, 0] = 0
+    csr, F, r, c = op.csr, op.F, op.rows, op.cols
+    w = F.shape[1] - 2 * r * c
+    for t in range(F.shape[0]):
+        csr[t, 0] = 0
         q = 0
-        for i in range(M.shape[1]):
-            for j in range(M.shape[2]):
-                if M[t, i, j] != 0.0:
-                    idx[t, q] = j
-                    val[t, q] = M[t, i, j]
+        for i in range(r):
+            for j in range(c):
+                v = F[t, w + i * c + j]
+                if v != 0.0:
+                    csr[t, r + 1 + q] = j
+                    F[t, q] = v
                     q += 1
-            ptr[t, i + 1] = q  # (uint64 arrays: the counts are nonnegative)
+            csr[t, i + 1] = q  # (uint64 arrays: the counts are nonnegative)
 
 
 # --------------------------------------------------------------------------- dense products
@@ -128,7 +157,7 @@ _ADD = np.int64(1)
 @numba.njit(inline="always")
 def _csr_slice(op, t):
     """The CSR slice of the operator serving step t, unsigned."""
-    return _U(t) if op.ptr.shape[0] > 1 else _U(0)
+    return _U(t) if op.csr.shape[0] > 1 else _U(0)
 
 
 @numba.njit(**_LOOP)
@@ -136,9 +165,10 @@ def _op_mul(op, t, X, out, part):
     """out = M_t X, all of it or (part = _UPPER, for a symmetric result; dense: all of
     it) out[i, k >= i]; sparse: rows of X combined, the inner loops along rows."""
     if not op.sparse:
-        _gemm(op.M[t if op.M.shape[0] > 1 else 0], X, out)
+        _gemm(_dense(op, t), X, out)
         return
-    ptr, idx, val, s = op.ptr, op.idx, op.val, _csr_slice(op, t)
+    ptr, val, s = op.csr, op.F, _csr_slice(op, t)
+    o = _U(op.rows + 1)  # idx[s, q] is ptr[s, o + q]
     c, upper = _U(X.shape[1]), _U(part == _UPPER)
     for i in range(_U(out.shape[0])):
         k0 = i * upper
@@ -147,11 +177,11 @@ def _op_mul(op, t, X, out, part):
             for k in range(k0, c):
                 out[i, k] = 0.0
             continue
-        a, j = val[s, q0], idx[s, q0]
+        a, j = val[s, q0], ptr[s, o + q0]
         for k in range(k0, c):
             out[i, k] = a * X[j, k]
         for q in range(q0 + _ONE, q1):
-            a, j = val[s, q], idx[s, q]
+            a, j = val[s, q], ptr[s, o + q]
             for k in range(k0, c):
                 out[i, k] += a * X[j, k]
 
@@ -163,7 +193,7 @@ def _op_mul_add(op, t, X, out, sign, part, dense):
     M_t at a time; dense: sign times BLAS's product, made in dense (1-d, at least rows x
     cols of the product)."""
     if not op.sparse:
-        M = op.M[t if op.M.shape[0] > 1 else 0]
+        M = _dense(op, t)
         Y = dense[: M.shape[0] * X.shape[1]].reshape((M.shape[0], X.shape[1]))
         _gemm(M, X, Y)
         for i in range(Y.shape[0]):
@@ -174,12 +204,13 @@ def _op_mul_add(op, t, X, out, sign, part, dense):
                 for k in range(i if part == _UPPER else 0, Y.shape[1]):
                     out[i, k] += sign * Y[i, k]
         return
-    ptr, idx, val, s = op.ptr, op.idx, op.val, _csr_slice(op, t)
+    ptr, val, s = op.csr, op.F, _csr_slice(op, t)
+    o = _U(op.rows + 1)  # idx[s, q] is ptr[s, o + q]
     c, upper = _U(X.shape[1]), _U(part == _UPPER)
-    for i in range(_U(ptr.shape[1] - 1)):
+    for i in range(_U(op.rows)):
         k0 = i * upper
         for q in range(ptr[s, i], ptr[s, i + _ONE]):
-            a, j = sign * val[s, q], idx[s, q]
+            a, j = sign * val[s, q], ptr[s, o + q]
             if part == _TUPPER:
                 for k in range(i + _ONE):
                     out[k, i] += a * X[j, k]
@@ -194,9 +225,10 @@ def _mul_op_T(X, op, t, out, X_is):
     (the first assigns; X_is = _SYMMETRIC: column j read as row j), or, for X of one or
     two rows, each entry summed in turn."""
     if not op.sparse:
-        _gemm(X, op.MT[t if op.MT.shape[0] > 1 else 0], out)
+        _gemm(X, _dense_T(op, t), out)
         return
-    ptr, idx, val, s = op.ptr, op.idx, op.val, _csr_slice(op, t)
+    ptr, val, s = op.csr, op.F, _csr_slice(op, t)
+    o = _U(op.rows + 1)  # idx[s, q] is ptr[s, o + q]
     rows, r = _U(X.shape[0]), _U(out.shape[1])
     if X_is == _SYMMETRIC:
         for i in range(r):
@@ -205,11 +237,11 @@ def _mul_op_T(X, op, t, out, X_is):
                 for k in range(rows):
                     out[k, i] = 0.0
                 continue
-            a, j = val[s, q0], idx[s, q0]
+            a, j = val[s, q0], ptr[s, o + q0]
             for k in range(rows):
                 out[k, i] = a * X[j, k]
             for q in range(q0 + _ONE, q1):
-                a, j = val[s, q], idx[s, q]
+                a, j = val[s, q], ptr[s, o + q]
                 for k in range(rows):
                     out[k, i] += a * X[j, k]
         return
@@ -220,9 +252,9 @@ def _mul_op_T(X, op, t, out, X_is):
                 if q0 == q1:
                     out[k, i] = 0.0
                     continue
-                v = val[s, q0] * X[k, idx[s, q0]]
+                v = val[s, q0] * X[k, ptr[s, o + q0]]
                 for q in range(q0 + _ONE, q1):
-                    v += val[s, q] * X[k, idx[s, q]]
+                    v += val[s, q] * X[k, ptr[s, o + q]]
                 out[k, i] = v
         return
     for i in range(r):
@@ -231,11 +263,11 @@ def _mul_op_T(X, op, t, out, X_is):
             for k in range(rows):
                 out[k, i] = 0.0
             continue
-        a, j = val[s, q0], idx[s, q0]
+        a, j = val[s, q0], ptr[s, o + q0]
         for k in range(rows):
             out[k, i] = a * X[k, j]
         for q in range(q0 + _ONE, q1):
-            a, j = val[s, q], idx[s, q]
+            a, j = val[s, q], ptr[s, o + q]
             for k in range(rows):
                 out[k, i] += a * X[k, j]
 

@@ -63,7 +63,7 @@ products, gain solves and element loops of :mod:`ofc_mj._kernels_ops`; this
 module validates the input, builds the kernel's arguments (every array it
 writes included, so that it allocates nothing) and reports the result.  The
 arguments are always of the same types (C-contiguous float64 arrays, writable
-except ``Q``, ``S1``, ``x1``; uint64 indices), so that one compiled
+except ``Q``, ``S1``, ``x1``; uint64 sparse indices), so that one compiled
 specialisation serves every problem (``cache=True``: the first call in a fresh
 environment compiles for some 10 s, later processes load the cache in a fraction
 of a second; ``benchmarks/bench_compile.py`` measures it).
@@ -193,7 +193,7 @@ def _sym(X: np.ndarray) -> np.ndarray:
     return 0.5 * (X + np.swapaxes(X, -1, -2))
 
 
-_NO_CSR = (np.zeros((1, 1), dtype=np.uint64), np.zeros((1, 1), dtype=np.uint64), np.zeros((1, 1)))
+_NO_CSR = np.zeros((1, 1), dtype=np.uint64)
 
 
 def _is_constant(S: np.ndarray) -> bool:
@@ -211,15 +211,19 @@ def _operators(S: np.ndarray) -> tuple[Operator, Operator]:
     MT = _T(M)
     s, r, c = M.shape
     nnz = np.count_nonzero(M) if s == 1 else int(np.count_nonzero(M, axis=(1, 2)).max())
-    if nnz > SPARSE_DENSITY * r * c:
-        return Operator(False, *_NO_CSR, M, MT), Operator(False, *_NO_CSR, MT, M)
-    w = max(1, nnz)
+    sparse = nnz <= SPARSE_DENSITY * r * c
+    w = max(1, nnz) if sparse else 0
 
-    def csr(rows):
-        return (np.zeros((s, rows + 1), dtype=np.uint64), np.zeros((s, w), dtype=np.uint64),
-                np.zeros((s, w)))  # fmt: skip
+    def operator(X, XT):
+        """The Operator of the stack X (rows x cols slices) and its transposes XT."""
+        rows, cols = X.shape[1:]
+        F = np.zeros((s, w + 2 * rows * cols))
+        F[:, w : w + rows * cols] = X.reshape(s, -1)
+        F[:, w + rows * cols :] = XT.reshape(s, -1)
+        csr = np.zeros((s, rows + 1 + w), dtype=np.uint64) if sparse else _NO_CSR
+        return Operator(sparse, rows, cols, csr, F)
 
-    return Operator(True, *csr(r), M, MT), Operator(True, *csr(c), MT, M)
+    return operator(M, MT), operator(MT, M)
 
 
 def _ro(X: np.ndarray) -> np.ndarray:

@@ -76,6 +76,13 @@ class Operator(NamedTuple):
     csr: np.ndarray
     F: np.ndarray
 
+    @property
+    def M(self) -> np.ndarray:
+        """The stack M (s, rows, cols), a view of F (for Python; the kernels use _dense)."""
+        r, c = self.rows, self.cols
+        w = self.F.shape[1] - 2 * r * c
+        return self.F[:, w : w + r * c].reshape(self.F.shape[0], r, c)
+
 
 @numba.njit(inline="always")
 def _slice(op, t):

@@ -125,6 +125,21 @@ def sparse_A(problem):
     return controller._operators(problem.A)[0].sparse
 
 
+def test_operators_hold_the_stack_and_its_transposes():
+    """An Operator's F holds each slice and its transpose (after the sparse values);
+    a time-invariant stack is one slice, a dense operator has no compressed rows."""
+    S = sparse_problem(23).A[0]
+    dense = np.arange(1.0, 61.0).reshape(3, 4, 5)
+    for M, s, sparse in ((S, 1, True), (np.array([S, 2.0 * S]), 2, True), (dense, 3, False)):
+        op, opT = controller._operators(M if M.ndim == 3 else M[None].repeat(4, axis=0))
+        assert op.sparse == opT.sparse == sparse and op.F.shape[0] == s
+        full = M if M.ndim == 3 else M[None]
+        assert np.array_equal(op.M, full) and np.array_equal(opT.M, full.transpose(0, 2, 1))
+        assert (op.rows, op.cols) == full.shape[1:] and (opT.rows, opT.cols) == full.shape[:0:-1]
+        assert op.csr.shape == ((s, op.rows + 1 + op.F.shape[1] - 2 * op.rows * op.cols)
+                                if sparse else (1, 1))  # fmt: skip
+
+
 @pytest.mark.parametrize("seed", [20, 21])
 def test_sparse_dynamics_path_matches_reference_port(seed):
     pr = sparse_problem(seed)

@@ -38,8 +38,8 @@ Batching.  All trials advance together in one :class:`mujoco.batch.Batch`
 advanced exactly, as ``mj_step`` with their callback: tested against a
 single-``MjData`` loop); the estimator is vectorised over trials
 (:mod:`ofc_mj.physics_loop`: one BLAS product per term for all trials, on
-single-threaded BLAS, the element loops compiled, on time-first blocks of steps
-that a helper thread copies to the trajectories, :mod:`ofc_mj.physics_blocks`).
+single-threaded BLAS, the element loops compiled, on a time-first block of steps
+copied to the trajectories when it is done, :mod:`ofc_mj.physics_blocks`).
 The noise terms are those of :mod:`ofc_mj.noise`, added term by term in its
 order, and the buffer's slots are those of :class:`ofc_mj.delay.BufferLayout`.
 
@@ -57,12 +57,9 @@ exception (``exc.partial``).
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import os
-from collections.abc import Iterator
-from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -233,15 +230,14 @@ def run(
     nthread = _check_nthread(nthread, noise.n_trials)
     _check_plant_fits(tp)
     belief = tp.problem if belief is None else _check_belief(tp.problem, belief)
+    loop = ClosedLoop(tp, L, K, noise, belief=belief, perturbation=perturbation)
     # BLAS threads on these (N, n) x (n, n) products only contend with the
     # batch's stepping threads: one BLAS thread runs the loop 4x faster here.
     with (
-        _helper(noise.n_trials, nthread) as pool,
         mjstep.open_batch(tp.plant.model, noise.n_trials, nthread) as sim,
         _blas_controller().limit(limits=1, user_api="blas"),
         np.errstate(over="ignore", invalid="ignore"),
     ):
-        loop = ClosedLoop(tp, L, K, noise, belief=belief, perturbation=perturbation, pool=pool)
         try:
             loop.start(sim)
             for t in range(tp.problem.T - 1):
@@ -255,17 +251,6 @@ def run(
 def _blas_controller() -> ThreadpoolController:
     """threadpoolctl's view of the loaded BLAS libraries (found once per process)."""
     return ThreadpoolController()
-
-
-@contextlib.contextmanager
-def _helper(n_trials: int, nthread: int) -> Iterator[ThreadPoolExecutor | None]:
-    """One worker thread for the loop's block copies when the batch has several threads
-    (it copies while the loop goes on, on the core the stepping leaves idle between steps)."""
-    if nthread < 2 or n_trials < 2 * SIMS_PER_THREAD:
-        yield None
-        return
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ofc_mj-physics") as pool:
-        yield pool
 
 
 # ------------------------------------------------------------------------------ compare

@@ -1,4 +1,4 @@
-r"""The closed loop's time-first blocks of steps and their copies to the trajectories.
+r"""The closed loop's time-first block of steps and its copies to the trajectories.
 
 :class:`ofc_mj.physics_loop.ClosedLoop` steps all trials with ``(N, .)`` arrays of
 one step, contiguous: they are slices of a *stage* holding ``BLOCK`` steps
@@ -10,28 +10,29 @@ time-first, ``(steps, trials, .)``::
 
 while the caller's arrays are trials-first, ``(trials, steps, .)``: a step's
 slice of those is a row every ``T n`` entries, a page apart, which made copying a
-step in or out cost more than its arithmetic.  Two stages alternate: when a
-block is done, the state and estimate that start the next block are copied into
-the other stage, the cost terms of the finished one's steps are formed::
+step in or out cost more than its arithmetic.  When a block is done, the cost
+terms of its steps are formed::
 
     q_t = sum((x_t Q_t) * x_t, axis=1)       r_t = sum((u_t R_t) * u_t, axis=1)
 
-(numpy on the stacked steps: per step the products and sums of :func:`cost`),
-and it is copied out (:func:`ofc_mj.physics_kernels.to_trials_first`) while the
-draws of the block after the next are copied into it (``to_time_first``).  With
-a ``pool`` (one worker thread) those copies run in its thread, without the GIL,
-while the loop goes on; the loop waits for them only before it reuses the
-stage.  The cost is then ``sum_t q_t`` over the steps with ``Q_t != 0`` followed
-by ``sum_t r_t``, added in that order: the numbers of :func:`cost`.
+(numpy on the stacked steps: per step the products and sums of :func:`cost`), the
+block is copied out (:func:`ofc_mj.physics_kernels.to_trials_first`, the loop over
+the trials outside), its last state and estimate become the first of the next
+block, and the next block's draws are copied in (``to_time_first``).  The cost
+is ``sum_t q_t`` over the steps with ``Q_t != 0`` followed by ``sum_t r_t``,
+added in that order: the numbers of :func:`cost`.
 
-The stages come from one buffer (:class:`Scratch`) that the next run may reuse:
+(Copying in a helper thread while the loop goes on did not pay: between two
+batch steps its copies competed with the loop for the memory, during one with
+the batch's threads for the cores.)
+
+The stage comes from one buffer (:class:`Scratch`) that the next run may reuse:
 fresh memory costs a page fault per page at its first write.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from concurrent.futures import Executor, Future
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from ofc_mj import physics_kernels as kern
 from ofc_mj.noise import Noise
 from ofc_mj.problem import Problem
 
-__all__ = ["BLOCK", "SCRATCH_BYTES", "Blocks", "Outputs", "Scratch", "cost"]
+__all__ = ["BLOCK", "SCRATCH_BYTES", "Blocks", "Outputs", "Scratch", "Stage", "cost"]
 
 #: Steps held time-first in a stage.
 BLOCK = 16
@@ -96,83 +97,58 @@ class Outputs:
     y: np.ndarray
 
 
-class _Stage:
+class Stage:
     """One block of steps, time-first (module docstring)."""
 
-    def __init__(self, work: dict[str, np.ndarray], i: int) -> None:
-        self.x, self.xhat = work[f"x{i}"], work[f"xhat{i}"]
-        self.u, self.y = work[f"u{i}"], work[f"y{i}"]
-        self.draws = {k: work[f"{k}{i}"] for k in DRAWS}
+    def __init__(self, work: dict[str, np.ndarray]) -> None:
+        self.x, self.xhat, self.u, self.y = work["x"], work["xhat"], work["u"], work["y"]
+        self.draws = {k: work[k] for k in DRAWS}
 
 
 def stage_shapes(N: int, prob: Problem, noise: Noise) -> dict[str, tuple[int, ...]]:
-    """Shapes of the two stages and of the cost terms, for :class:`Scratch`."""
+    """Shapes of the stage and of the cost terms, for :class:`Scratch`."""
     B, n, m, p = BLOCK, prob.n, prob.m, prob.p
     shapes: dict[str, tuple[int, ...]] = {"q": (prob.T, N), "r": (prob.T - 1, N)}
-    for i in (0, 1):
-        shapes |= {f"x{i}": (B + 1, N, n), f"xhat{i}": (B + 1, N, n), f"u{i}": (B, N, m),
-                   f"y{i}": (B, N, p)}
-        shapes |= {f"{k}{i}": (B, N, getattr(noise, k).shape[2]) for k in DRAWS}
+    shapes |= {"x": (B + 1, N, n), "xhat": (B + 1, N, n), "u": (B, N, m), "y": (B, N, p)}
+    shapes |= {k: (B, N, getattr(noise, k).shape[2]) for k in DRAWS}
     return shapes
 
 
-def _run(jobs: list[tuple]) -> None:
-    for copy, a, out in jobs:
-        copy(a, out)
-
-
 class Blocks:
-    """The two stages of a run and the copies between them and the trajectories.
+    """The stage of a run, its copies to and from the trajectories and draws, the cost.
 
-    ``cur`` is the stage of the steps ``t0 .. t0 + BLOCK - 1``; :meth:`after_step`
-    moves on at the end of a block (see the module docstring).
+    ``stage`` holds the steps ``t0 .. t0 + BLOCK - 1``; :meth:`after_step` moves on at
+    the end of a block (see the module docstring).
     """
 
     def __init__(self, work: dict[str, np.ndarray], prob: Problem, noise: Noise,
-                 out: Outputs, *, used: dict[str, int], pool: Executor | None) -> None:
-        self.out, self.pool = out, pool
-        self.S = prob.T - 1
-        self.stages = [_Stage(work, 0), _Stage(work, 1)]
-        self.cur = self.stages[0]
+                 out: Outputs, *, used: dict[str, int]) -> None:
+        self.out, self.S = out, prob.T - 1
+        self.stage = Stage(work)
         self.t0 = 0
         self.source = {k: getattr(noise, k) for k in DRAWS if used[k]}
         self.Q, self.R = prob.Q, prob.R
         self.q_steps = np.nonzero(np.any(prob.Q != 0, axis=(1, 2)))[0]
         self.q, self.r = work["q"], work["r"]
-        self.pending: Future | None = None
         self.finished = False  # every step is in the trajectories
 
-    def _copies(self, done: _Stage | None, t0: int, nx: int, nu: int,
-                coming: _Stage | None, t1: int) -> list[tuple]:
-        """Steps ``t0 ..`` of ``done`` to the trajectories (``nx`` states, ``nu`` controls
-        and readings), then the draws of steps ``t1 ..`` into ``coming`` (None: none)."""
-        out, jobs = self.out, []
-        if done is not None:
-            jobs += [(kern.to_trials_first, done.x[:nx], out.x[:, t0 : t0 + nx]),
-                     (kern.to_trials_first, done.xhat[:nx], out.xhat[:, t0 : t0 + nx]),
-                     (kern.to_trials_first, done.u[:nu], out.u[:, t0 : t0 + nu]),
-                     (kern.to_trials_first, done.y[:nu], out.y[:, t0 : t0 + nu])]
-        if coming is not None:
-            nb = min(BLOCK, self.S - t1)
-            jobs += [(kern.to_time_first, a[:, t1 : t1 + nb], coming.draws[k][:nb])
-                     for k, a in self.source.items()]
-        return jobs
+    def _load(self) -> None:
+        """The draws of the steps ``t0 .. t0 + BLOCK - 1`` (those before the last)."""
+        t0, nb = self.t0, min(BLOCK, self.S - self.t0)
+        for k, a in self.source.items():
+            kern.to_time_first(a[:, t0 : t0 + nb], self.stage.draws[k][:nb])
 
-    def _copy(self, jobs: list[tuple], later: bool) -> None:
-        """Run the copies here, or (``later``, with a pool) in the pool's thread."""
-        if later and self.pool is not None:
-            self.pending = self.pool.submit(_run, jobs)
-        else:
-            _run(jobs)
+    def _store(self, nx: int, nu: int) -> None:
+        """States ``t0 .. t0 + nx - 1``, controls and readings ``t0 .. t0 + nu - 1`` out."""
+        stage, out, t0 = self.stage, self.out, self.t0
+        kern.to_trials_first(stage.x[:nx], out.x[:, t0 : t0 + nx])
+        kern.to_trials_first(stage.xhat[:nx], out.xhat[:, t0 : t0 + nx])
+        kern.to_trials_first(stage.u[:nu], out.u[:, t0 : t0 + nu])
+        kern.to_trials_first(stage.y[:nu], out.y[:, t0 : t0 + nu])
 
-    def wait(self) -> None:
-        """Until the submitted copies are done (their errors raised here)."""
-        pending, self.pending = self.pending, None
-        if pending is not None:
-            pending.result()
-
-    def _cost_terms(self, stage: _Stage, t0: int, nx: int, nu: int) -> None:
-        """``q_t`` (the steps with ``Q_t != 0``) and ``r_t`` of the stage's steps."""
+    def _cost_terms(self, nx: int, nu: int) -> None:
+        """``q_t`` (the steps with ``Q_t != 0``) and ``r_t`` of the block's steps."""
+        stage, t0 = self.stage, self.t0
         q = self.q_steps[(self.q_steps >= t0) & (self.q_steps < t0 + nx)]
         if q.size:
             xs = stage.x[q - t0]
@@ -191,32 +167,26 @@ class Blocks:
 
     # -------------------------------------------------------------- the loop's calls
     def begin(self) -> None:
-        """The draws of the first block, and of the second (in the pool's thread)."""
-        self._copy(self._copies(None, 0, 0, 0, self.cur, 0), later=False)
-        if BLOCK < self.S:
-            self._copy(self._copies(None, 0, 0, 0, self.stages[1], BLOCK), later=True)
+        """The draws of the first block."""
+        self._load()
 
     def after_step(self, t: int) -> None:
         """After step ``t``: at the end of a block, move on (the last: copy everything)."""
         b = t - self.t0
         if t + 1 == self.S:
-            self.wait()
-            self._cost_terms(self.cur, self.t0, b + 2, b + 1)
-            self._copy(self._copies(self.cur, self.t0, b + 2, b + 1, None, 0), later=False)
+            self._cost_terms(b + 2, b + 1)
+            self._store(b + 2, b + 1)
             self.finished = True
         elif b + 1 == BLOCK:
-            self.wait()
-            done, nxt = self.cur, self.stages[1] if self.cur is self.stages[0] else self.stages[0]
-            nxt.x[0], nxt.xhat[0] = done.x[BLOCK], done.xhat[BLOCK]
-            t0, self.t0, self.cur = self.t0, self.t0 + BLOCK, nxt
-            self._cost_terms(done, t0, BLOCK, BLOCK)
-            t1 = self.t0 + BLOCK  # the draws of the block after the next, into done
-            jobs = self._copies(done, t0, BLOCK, BLOCK, done if t1 < self.S else None, t1)
-            self._copy(jobs, later=True)
+            self._cost_terms(BLOCK, BLOCK)
+            self._store(BLOCK, BLOCK)
+            stage = self.stage
+            stage.x[0], stage.xhat[0] = stage.x[BLOCK], stage.xhat[BLOCK]
+            self.t0 += BLOCK
+            self._load()
 
     def store_partial(self, t: int) -> None:
         """States up to ``x_t`` and controls, readings before step ``t`` to the trajectories."""
-        self.wait()
         if not self.finished:
             done = t - self.t0
-            self._copy(self._copies(self.cur, self.t0, done + 1, done, None, 0), later=False)
+            self._store(done + 1, done)

@@ -22,7 +22,7 @@ same bits.
 Compilation: one signature each (five functions, about 1-1.5 s on a cold
 cache), for the loop's C-contiguous float64 work arrays and, where the batch
 state or the caller's arrays are passed, any layout; read-only where only read;
-without the GIL (the copies run in the loop's helper thread).  ``cache=True``:
+they release the GIL.  ``cache=True``:
 compiled or loaded when this module is first imported (by the first closed-loop
 run).  numba keys the cache on this file: after editing it delete
 ``ofc_mj/__pycache__/physics_kernels*``.

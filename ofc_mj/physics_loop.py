@@ -26,7 +26,6 @@ them with the per-term numpy loop).
 from __future__ import annotations
 
 import dataclasses
-from concurrent.futures import Executor
 from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
@@ -100,8 +99,7 @@ class ClosedLoop:
     """The outputs of a run, filled block by block, and the faults that stop it."""
 
     def __init__(self, tp: TaskProblem, L: np.ndarray, K: np.ndarray, noise: Noise, *,
-                 belief: Problem, perturbation: Perturbation | None = None,
-                 pool: Executor | None = None) -> None:
+                 belief: Problem, perturbation: Perturbation | None = None) -> None:
         prob = tp.problem
         self.belief, self.perturbation = belief, perturbation
         N, T, n, m, p = noise.n_trials, prob.T, prob.n, prob.m, prob.p
@@ -120,7 +118,7 @@ class ClosedLoop:
         used = {"eps": prob.C.shape[0], "xi": prob.C0.shape[1], "eps_y": prob.D.shape[0],
                 "omega": prob.D0.shape[1], "eta": belief.E0.shape[1]}
         self.blocks = Blocks(work, prob, noise, Outputs(self.x, self.xhat, self.u, self.y),
-                             used=used, pool=pool)
+                             used=used)
 
     def fault(self, reason: str, trials: ArrayLike, t: int) -> NoReturn:
         """Raise :class:`ofc_mj.physics.PhysicsError` for step index t (0-based): valid
@@ -143,10 +141,10 @@ class ClosedLoop:
 
     def start(self, sim: mjstep.BatchStepper) -> None:
         """``x~_1`` in the batch: plant state, ball in the hand, buffer of the sensors of x_1."""
-        nv, nx, x1 = self.nv, self.nx, self.blocks.cur.x[0]
+        nv, nx, x1 = self.nv, self.nx, self.blocks.stage.x[0]
         self.blocks.begin()
         x1[:] = initial_states(self.problem, self.noise)
-        self.blocks.cur.xhat[0] = self.belief.x1
+        self.blocks.stage.xhat[0] = self.belief.x1
         sim.set_state(x1[:, :nv], x1[:, nv : 2 * nv], x1[:, 2 * nv : nx])
         if self.ball is not None:  # the ball starts in the hand
             self.ball.hold(sim)
@@ -161,7 +159,7 @@ class ClosedLoop:
 
     def _plant_step(self, sim: mjstep.BatchStepper, t: int, b: int) -> None:
         """``u_t``, the noisy ``ctrl``, one MuJoCo step, the held ball, ``C0 xi_t``."""
-        blk, C, Cu = self.blocks.cur, self.problem.C, self.P.Cu
+        blk, C, Cu = self.blocks.stage, self.problem.C, self.P.Cu
         ut = blk.u[b]
         np.matmul(blk.xhat[b], self.L[t].T, out=ut)
         np.negative(ut, out=ut)
@@ -186,7 +184,7 @@ class ClosedLoop:
 
     def _next_state(self, sim: mjstep.BatchStepper, b: int) -> bool:
         """``x~_{t+1}`` and ``y_t``; True when ``x~_{t+1}`` is finite."""
-        prob, blk, buf, P = self.problem, self.blocks.cur, self.buffer, self.P
+        prob, blk, buf, P = self.problem, self.blocks.stage, self.buffer, self.P
         s_t = sim.sensordata[:, self.sidx]  # sensors of x_t
         if self.perturbation is not None:  # what the sensors deliver (ofc_mj.fields)
             s_t = self.perturbation.see(s_t)
@@ -202,7 +200,7 @@ class ClosedLoop:
 
     def _estimate(self, t: int, b: int) -> bool:
         """``xhat_{t+1}`` (``y[b]`` holds ``y_t``); True when it is finite."""
-        prob, blk, P = self.belief, self.blocks.cur, self.P
+        prob, blk, P = self.belief, self.blocks.stage, self.P
         e = P.e
         ht, h_next = blk.xhat[b], blk.xhat[b + 1]
         np.matmul(ht, prob.H[t].T, out=P.H)
@@ -217,7 +215,7 @@ class ClosedLoop:
 
     def step(self, sim: mjstep.BatchStepper, t: int) -> None:
         """Step index ``t`` (0-based): from ``(x~_t, xhat_t)`` to ``(x~_{t+1}, xhat_{t+1})``."""
-        blk = self.blocks.cur
+        blk = self.blocks.stage
         b = t - self.blocks.t0
         self._plant_step(sim, t, b)
         state_ok = self._next_state(sim, b)
@@ -229,9 +227,8 @@ class ClosedLoop:
         self.blocks.after_step(t)
 
     def release(self) -> None:
-        """Wait for the copies, give the work arrays back (:class:`ofc_mj.physics_blocks.
-        Scratch`); only :meth:`result` may follow."""
-        self.blocks.wait()
+        """Give the work arrays back (:class:`ofc_mj.physics_blocks.Scratch`); only
+        :meth:`result` may follow."""
         self.total = self.blocks.cost() if self.blocks.finished else None
         self.scratch.release()
         self.blocks = self.P = None

@@ -1,10 +1,9 @@
 """Tests of the closed loop's step machinery (ofc_mj.physics_loop, physics_blocks, kernels).
 
 The loop forms every matrix product with numpy and leaves the element loops to
-compiled kernels over time-first blocks of steps: its trajectories must be the
-bits of the plain per-term numpy loop below, with or without the helper thread
-that copies the blocks, and a fault anywhere in a block must keep the steps
-before it.
+compiled kernels over a time-first block of steps: its trajectories must be the
+bits of the plain per-term numpy loop below, for any number of trials and batch
+threads, and a fault anywhere in a block must keep the steps before it.
 """
 
 from __future__ import annotations
@@ -93,7 +92,7 @@ CASES = {
 def test_loop_gives_the_bits_of_the_numpy_loop(case):
     tp = CASES[case]()
     sol = controller.solve(tp.problem)
-    for N in (3, 2 * physics.SIMS_PER_THREAD + 5):  # without and with the helper thread
+    for N in (3, 2 * physics.SIMS_PER_THREAD + 5):
         noise = draw_noise(tp.problem, N, 4)
         ref = reference_run(tp, sol, noise)
         for nthread in (1, 2):
@@ -102,7 +101,7 @@ def test_loop_gives_the_bits_of_the_numpy_loop(case):
                 np.testing.assert_array_equal(getattr(got, f), ref[f], f"{f}, N={N}")
 
 
-def test_throwing_with_the_helper_equals_without():
+def test_throwing_on_one_thread_equals_two():
     tp = throwing_problem(T=40, release=25)
     sol = controller.solve(tp.problem)
     noise = draw_noise(tp.problem, 2 * physics.SIMS_PER_THREAD, 1)

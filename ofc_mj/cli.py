@@ -10,7 +10,8 @@
     ofc-mj report [--out DIR]
 
 Results go to ``DIR/NAME/`` (default ``./ofc_results``): ``summary.json``,
-``data.npz`` and the figures as PNG and SVG.  Each folder is written under a
+``data.npz`` and the figures as PNG and SVG (PNG only at ``--quick`` size;
+``plot`` draws both from the saved data).  Each folder is written under a
 temporary name and put in place in one atomic step (:mod:`ofc_mj.sims.store`),
 so a folder that exists is whole, and a rerun replaces it without a moment
 where it is missing.
@@ -387,10 +388,12 @@ def _run_pieces(names, configs, args, executor, run: _Run, check_plants: bool) -
               for n in names]
     if check_plants:
         from ofc_mj import validate
+        from ofc_mj.sims.store import FIGURE_FORMATS, QUICK_FORMATS
 
         pieces.insert(0, Piece(_VALIDATION, validate.run_and_render,
-                               kwargs={"n_trials": 20 if args.quick else 100,
-                                       "seed": args.seed}))
+                               kwargs={"n_trials": 20 if args.quick else 100, "seed": args.seed,
+                                       "formats": QUICK_FORMATS if args.quick
+                                       else FIGURE_FORMATS}))
     try:  # each is written as soon as it finishes
         run_pieces(pieces, executor=executor, on_done=run.write)
     except PieceError as exc:

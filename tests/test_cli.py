@@ -36,7 +36,10 @@ def test_run_writes_summary_data_and_figures(tmp_path, fake_registry):
     assert summary["quick"] is True and summary["config"]["n_trials"] == 5
     assert set(summary["metrics"]) == {"linear", "mujoco"}
     assert (folder / "data.npz").is_file()
-    assert (folder / "hist.png").is_file() and (folder / "hist.svg").is_file()
+    # a quick run's figures are PNGs (for looking); `plot` draws every format
+    assert (folder / "hist.png").is_file() and not (folder / "hist.svg").exists()
+    assert cli.main(["plot", "fake", "--out", str(tmp_path)]) == 0
+    assert (folder / "hist.svg").is_file()
     # nothing temporary left behind
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fake"]
 
@@ -108,3 +111,8 @@ def test_console_script_entry_point_runs():
     out = subprocess.run([sys.executable, "-m", "ofc_mj.cli", "list"], capture_output=True,
                          text=True, check=True)
     assert out.returncode == 0
+
+
+def test_a_run_that_is_not_quick_writes_png_and_svg(tmp_path, fake_registry):
+    assert cli.main(["run", "fake", "--trials", "7", "--out", str(tmp_path), "--quiet"]) == 0
+    assert {p.name for p in (tmp_path / "fake").glob("hist.*")} == {"hist.png", "hist.svg"}

@@ -249,17 +249,17 @@ def test_a_figure_failing_in_a_worker_keeps_that_result_and_writes_the_others(
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "fake_fails failed" in err and "plot failed on purpose" in err
     assert sorted(p.name for p in (tmp_path / fake).iterdir()) == [
-        "data.npz", "hist.png", "hist.svg", "summary.json"]
+        "data.npz", "hist.png", "summary.json"]  # (quick: PNG only)
     kept = tmp_path / ".fake_fails.failed"
     assert json.loads((kept / "summary.json").read_text())["config"]["fail_in_plot"] is True
 
 
-def _cheap_check(*, n_trials, seed):
+def _cheap_check(*, n_trials, seed, formats):
     """run all's plant check on one plant (a module-level function: a pool's piece)."""
     from ofc_mj import validate
 
     report = validate.run(n_trials=2, seed=seed, cases=validate.CASES[:1], nonlinear=())
-    return report, validate.render(report)
+    return report, validate.render(report, formats=formats)
 
 
 @pytest.mark.parametrize("workers", ["1", "2"])
@@ -275,5 +275,5 @@ def test_run_all_checks_the_plants_as_one_more_piece(tmp_path, fake, monkeypatch
     assert "plant check: linear model and physics agree for 1/1 plants" in printed
     report = json.loads((tmp_path / "validation.json").read_text())
     assert [e["passed"] for e in report["plants"]] == [True]
-    assert sorted(p.suffix for p in (tmp_path / "validation").iterdir()) == [".png", ".svg"]
+    assert sorted(p.suffix for p in (tmp_path / "validation").iterdir()) == [".png"]  # quick
     assert (tmp_path / "index.html").is_file() and (tmp_path / fake / "hist.png").is_file()

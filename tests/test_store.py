@@ -78,8 +78,10 @@ def test_save_figures_writes_what_render_figures_returns(tmp_path):
 def test_run_and_render_returns_the_result_with_its_figures(fake):
     rendered = store.run_and_render("fake", fake.Config.quick(), 0, "linear", False)
     assert rendered.plot_error is None
-    assert sorted(rendered.figures) == ["hist.png", "hist.svg"]
+    assert sorted(rendered.figures) == ["hist.png"]  # quick size: PNG only
     assert rendered.result.sim == "fake" and rendered.result.config["n_trials"] == 5
+    rendered = store.run_and_render("fake", fake.Config(), 0, "linear", False)
+    assert sorted(rendered.figures) == ["hist.png", "hist.svg"]
 
 
 def test_run_and_render_keeps_the_result_when_its_figures_fail(fake):

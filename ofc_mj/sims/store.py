@@ -32,6 +32,7 @@ from ofc_mj.sims.base import SimResult, load_result, save_result
 __all__ = [
     "Rendered",
     "clean_leftovers",
+    "formats_for",
     "load_result",
     "make_folder",
     "render_figures",
@@ -46,12 +47,17 @@ __all__ = [
 
 #: Formats every figure is saved in.
 FIGURE_FORMATS = ("png", "svg")
+#: Formats of a quick-size run's figures: PNG only (quick runs are for looking, and the
+#: report shows PNGs; the SVGs took a third of a quick run's drawing).  ``ofc-mj plot``
+#: draws every format from the saved data.
+QUICK_FORMATS = ("png",)
 #: Resolution of the PNG figures.
 FIGURE_DPI = 120
 
 
-def render_figures(figures: Mapping[str, Any], *, dpi: int = FIGURE_DPI) -> dict[str, bytes]:
-    """Every figure in every :data:`FIGURE_FORMATS`, as ``{file name: content}``; closes them.
+def render_figures(figures: Mapping[str, Any], *, dpi: int = FIGURE_DPI,
+                   formats: tuple[str, ...] = FIGURE_FORMATS) -> dict[str, bytes]:
+    """Every figure in every one of ``formats``, as ``{file name: content}``; closes them.
 
     A figure is laid out once (its layout engine runs while the first format is
     drawn) and its other formats are drawn with that layout: the constrained
@@ -65,7 +71,7 @@ def render_figures(figures: Mapping[str, Any], *, dpi: int = FIGURE_DPI) -> dict
     rendered: dict[str, bytes] = {}
     for name, fig in figures.items():
         try:
-            for i, ext in enumerate(FIGURE_FORMATS):
+            for i, ext in enumerate(formats):
                 buffer = io.BytesIO()
                 fig.savefig(buffer, format=ext, dpi=dpi)
                 rendered[f"{name}.{ext}"] = buffer.getvalue()
@@ -186,12 +192,19 @@ def write_result(result: SimResult, out: Path, *,
     return write_atomically(Path(out), result.sim, fill)
 
 
+def formats_for(result: SimResult) -> tuple[str, ...]:
+    """The formats a run writes its figures in: :data:`QUICK_FORMATS` at quick size, else
+    :data:`FIGURE_FORMATS`."""
+    return QUICK_FORMATS if result.size == "quick" else FIGURE_FORMATS
+
+
 def render_result(result: SimResult) -> dict[str, bytes]:
-    """The simulation's figures of ``result``, rendered (:func:`render_figures`)."""
+    """The simulation's figures of ``result``, rendered (:func:`render_figures`) in
+    :func:`formats_for` ``result``."""
     from ofc_mj import plotting, sims
 
     with plotting.style():
-        return render_figures(sims.get(result.sim).plot(result))
+        return render_figures(sims.get(result.sim).plot(result), formats=formats_for(result))
 
 
 @dataclasses.dataclass(frozen=True)

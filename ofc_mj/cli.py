@@ -211,9 +211,9 @@ def _compile_first(quiet: bool, executor=None) -> None:
 
     The solver's here, before any other worker exists (workers forked later
     inherit them; the others load them from numba's cache); on a local process
-    pool, ``refine``'s and the closed loop's at the same time, one in each of
-    its first workers, so that on two cores a fresh installation's compilations
-    overlap (and no two processes compile the same kernels).
+    pool, ``refine``'s and the closed loop's at the same time in its first
+    worker, so that on two cores a fresh installation's compilations overlap,
+    one process per core (and no two processes compile the same kernels).
     """
     import concurrent.futures as cf
 
@@ -221,15 +221,14 @@ def _compile_first(quiet: bool, executor=None) -> None:
 
     def announce():
         print("ofc-mj: compiling the numba kernels (solver, refine), once per installation "
-              "(about 15 s; later runs load them from the cache) ...", file=sys.stderr,
+              "(about 10 s; later runs load them from the cache) ...", file=sys.stderr,
               flush=True)
 
     timer = None if quiet else threading.Timer(1.5, announce)
     if timer is not None:
         timer.start()
     t0 = time.perf_counter()
-    beside = ([executor.submit(framework.compile_refine),
-               executor.submit(framework.compile_physics)]
+    beside = ([executor.submit(framework.compile_beside_solver)]
               if isinstance(executor, cf.ProcessPoolExecutor) else [])
     try:
         seconds = framework.compile_solver()
@@ -381,11 +380,15 @@ def _run_pieces(names, configs, args, executor, run: _Run, check_plants: bool) -
     """Several simulations (or one with the plant check): each is a piece (results do not
     depend on where it ran), its figures rendered where it ran; with ``check_plants`` the
     plant check is one more."""
+    from ofc_mj import sims
     from ofc_mj.executors import Piece, PieceError, run_pieces
     from ofc_mj.sims.store import run_and_render
 
+    # heaviest first (each spec's weight), so that no long piece starts last; the plant
+    # check, one of the heaviest, goes first
+    order = sorted(names, key=lambda n: -sims.get(n).weight)  # stable: ties keep order
     pieces = [Piece(n, run_and_render, (n, configs[n], args.seed, args.engine, False))
-              for n in names]
+              for n in order]
     if check_plants:
         from ofc_mj import validate
         from ofc_mj.sims.store import FIGURE_FORMATS, QUICK_FORMATS

@@ -161,8 +161,7 @@ def test_refine_compiles_in_a_worker_beside_the_solver(monkeypatch, capsys):
     from ofc_mj.sims import framework
 
     monkeypatch.setattr(framework, "compile_solver", lambda: time.sleep(2.0) or 2.0)
-    monkeypatch.setattr(framework, "compile_refine", _slow_compile)
-    monkeypatch.setattr(framework, "compile_physics", _slow_compile)
+    monkeypatch.setattr(framework, "compile_beside_solver", _slow_compile)
     t0 = time.perf_counter()
     with cf.ProcessPoolExecutor(2) as pool:
         cli._compile_first(quiet=False, executor=pool)
@@ -277,3 +276,27 @@ def test_run_all_checks_the_plants_as_one_more_piece(tmp_path, fake, monkeypatch
     assert [e["passed"] for e in report["plants"]] == [True]
     assert sorted(p.suffix for p in (tmp_path / "validation").iterdir()) == [".png"]  # quick
     assert (tmp_path / "index.html").is_file() and (tmp_path / fake / "hist.png").is_file()
+
+
+def test_a_multi_simulation_run_starts_the_heaviest_pieces_first(tmp_path, fake, monkeypatch):
+    import dataclasses
+
+    import fake_sim
+
+    from ofc_mj import executors
+
+    sims.register(dataclasses.replace(fake_sim.SPEC, name="fake_heavy", weight=9.0))
+    submitted = []
+    real = executors.run_pieces
+
+    def recording(pieces, **kwargs):
+        submitted.extend(p.name for p in pieces)
+        return real(pieces, **kwargs)
+
+    monkeypatch.setattr(executors, "run_pieces", recording)
+    try:
+        assert cli.main(["run", fake, "fake_heavy", "--quick", "--quiet", "--workers", "1",
+                         "--out", str(tmp_path)]) == 0
+    finally:
+        sims.unregister("fake_heavy")
+    assert submitted == ["fake_heavy", fake]

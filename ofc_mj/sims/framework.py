@@ -64,6 +64,7 @@ __all__ = [
     "PaperRow",
     "SimSpec",
     "SimulationError",
+    "compile_beside_solver",
     "compile_physics",
     "compile_refine",
     "compile_solver",
@@ -257,6 +258,13 @@ def compile_physics() -> float:
     return time.perf_counter() - t0
 
 
+def compile_beside_solver() -> float:
+    """:func:`compile_refine`, then :func:`compile_physics`: what one pool worker compiles
+    while the parent compiles the solver (one process per core, so that neither waits
+    for the other's core); the seconds it took."""
+    return compile_refine() + compile_physics()
+
+
 def compile_refine() -> float:
     """Compile (or load from numba's cache) :mod:`ofc_mj.refine`'s kernels in this process;
     the seconds it took.  A tiny problem with internal noise (``E0 != 0``) runs every
@@ -304,6 +312,10 @@ class SimSpec:
         results, reported as failing and explained in the module docstring.  The
         test battery checks that exactly these fail, so that a regression (or a
         claim that starts to hold) is seen.
+      weight: the relative work of a quick-size run (about its seconds on a 2-core
+        machine, figures included), which orders the pieces of a multi-simulation
+        run: heaviest first, so that no long piece starts last while the other
+        workers idle.  It changes no result.
       probe: ``(config, n_trials) -> config`` for the memory probe runs (default:
         ``config`` with ``n_trials`` replaced); a simulation whose run is long
         for other reasons (a search, a learning loop) shrinks those dimensions
@@ -323,9 +335,11 @@ class SimSpec:
     memory: str = "per_trial"
     probe: Callable[[Any, int], Any] | None = None
     known_failures: tuple[str, ...] = ()
+    weight: float = 1.0
 
     def __post_init__(self):
         validation.choice("memory", self.memory, ("per_trial", "bounded"))
+        validation.real("weight", self.weight, low=0.0, low_open=True)
 
     def make_config(self, *, quick: bool = False, trials: int | None = None) -> Any:
         """The paper-size config (``quick``: the quick size), with ``trials`` if given."""

@@ -261,21 +261,8 @@ def compile_physics() -> float:
 def compile_beside_solver() -> float:
     """:func:`compile_refine`, then :func:`compile_physics`: what one pool worker compiles
     while the parent compiles the solver (one process per core, so that neither waits
-    for the other's core), then the imports its simulations will need (the registry's
-    modules, matplotlib), which the rest of the solver's compile leaves time for; the
-    seconds it took."""
-    import importlib
-
-    from ofc_mj import sims
-
-    seconds = compile_refine() + compile_physics()
-    t0 = time.perf_counter()
-    for name in sims.names():
-        spec = sims.get(name)
-        for module in {spec.science.__module__, spec.plot.__module__}:
-            importlib.import_module(module)
-    importlib.import_module("matplotlib.pyplot")
-    return seconds + time.perf_counter() - t0
+    for the other's core); the seconds it took."""
+    return compile_refine() + compile_physics()
 
 
 def compile_refine() -> float:

@@ -51,8 +51,12 @@ FIGURE_FORMATS = ("png", "svg")
 #: report shows PNGs; the SVGs took a third of a quick run's drawing).  ``ofc-mj plot``
 #: draws every format from the saved data.
 QUICK_FORMATS = ("png",)
-#: Resolution of the PNG figures.
+#: Resolution of the PNG figures (a quick run's: :data:`QUICK_DPI`).
 FIGURE_DPI = 120
+#: Resolution of a quick-size run's PNG figures (for looking; fewer pixels to draw).
+QUICK_DPI = 100
+#: zlib level of the PNGs: the fastest (larger files; drawing, not encoding, is the cost).
+PNG_COMPRESS_LEVEL = 1
 
 
 def render_figures(figures: Mapping[str, Any], *, dpi: int = FIGURE_DPI,
@@ -73,7 +77,8 @@ def render_figures(figures: Mapping[str, Any], *, dpi: int = FIGURE_DPI,
         try:
             for i, ext in enumerate(formats):
                 buffer = io.BytesIO()
-                fig.savefig(buffer, format=ext, dpi=dpi)
+                png = {"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}
+                fig.savefig(buffer, format=ext, dpi=dpi, **(png if ext == "png" else {}))
                 rendered[f"{name}.{ext}"] = buffer.getvalue()
                 if i == 0:
                     fig.set_layout_engine("none")  # keep the layout just computed
@@ -204,7 +209,9 @@ def render_result(result: SimResult) -> dict[str, bytes]:
     from ofc_mj import plotting, sims
 
     with plotting.style():
-        return render_figures(sims.get(result.sim).plot(result), formats=formats_for(result))
+        quick = result.size == "quick"
+        return render_figures(sims.get(result.sim).plot(result), formats=formats_for(result),
+                              dpi=QUICK_DPI if quick else FIGURE_DPI)
 
 
 @dataclasses.dataclass(frozen=True)

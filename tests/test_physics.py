@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from ofc_mj import controller, linearize, physics, plants, tasks
+from ofc_mj.mjlog import MuJoCoWarning
 from ofc_mj.simulate import draw_noise
 
 #: Required agreement of the two engines for plants whose step is affine, with the
@@ -214,7 +215,8 @@ def test_fault_in_one_trial_names_trial_and_step(mujoco_log_in_tmp):
     eps[2, 5, 0] = 1e15  # trial 2, step 6 (index 5): ctrl ~ 1e14 > mjMAXVAL
     assert np.abs(ok.u[2, 5]).max() * 0.4 * 1e15 > 1e11
     bad = dataclasses.replace(noise, eps=eps)
-    with pytest.raises(physics.PhysicsError, match="trial 2 at step 6") as info:
+    with (pytest.warns(MuJoCoWarning, match="unstable"),  # MuJoCo's own message, routed
+          pytest.raises(physics.PhysicsError, match="trial 2 at step 6") as info):
         physics.run(tp, sol, noise=bad)
     exc = info.value
     assert (exc.trial, exc.step) == (2, 6) and exc.trials.tolist() == [2]
@@ -231,7 +233,8 @@ def test_unstable_gains_raise_with_partial_results(mujoco_log_in_tmp):
     # positive feedback through the estimate: xhat_{t+1} = (A + 1e3 B 1') xhat blows up
     L = np.full(sol.L.shape, -1e3)
     gains = types.SimpleNamespace(L=L, K=np.zeros_like(sol.K))
-    with pytest.raises(physics.PhysicsError, match="trial 0 ") as info:
+    with (pytest.warns(MuJoCoWarning, match="unstable"),
+          pytest.raises(physics.PhysicsError, match="trial 0 ") as info):
         physics.run(tp, gains, n_trials=3, rng=0)
     exc = info.value
     assert exc.trials.tolist() == [0, 1, 2] and 1 < exc.step < tp.problem.T

@@ -24,9 +24,9 @@ import argparse
 import dataclasses
 import json
 import pathlib
-import statistics
-import time
 import warnings
+
+from bench_solver import timed_interleaved  # (this folder: the scripts run from it)
 
 from ofc_mj import augment_delay, linearize, plants, refine, solve, tasks
 from ofc_mj.controller import ConvergenceWarning
@@ -44,18 +44,6 @@ def viapoint(level: float, delay: int):
                      encoding="state")
     base = dataclasses.replace(tp.problem, E0=internal_noise_matrix(tp, level))
     return augment_delay(base, delay).problem if delay else base
-
-
-def timed_interleaved(fns, repeat: int):
-    """Median and minimum wall time of each function, runs interleaved; last outputs."""
-    times = [[] for _ in fns]
-    outs = [None] * len(fns)
-    for _ in range(repeat):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            outs[i] = fn()
-            times[i].append(time.perf_counter() - t0)
-    return [(statistics.median(t), min(t)) for t in times], outs
 
 
 HEADER = (f"{'case':30s} {'n':>3s} | {'solve':>7s} | {'refine':>8s} {'it':>3s} {'ratio':>6s} | "

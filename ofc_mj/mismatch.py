@@ -59,16 +59,11 @@ from ofc_mj.fields import ForceField, Perturbation, VisualShift, field_model
 from ofc_mj.noise import (
     Noise,
     RngLike,
-    control_term,
     draw_noise,
-    estimator_term,
-    initial_states,
-    process_term,
     resolve_noise,
-    sensor_term,
 )
 from ofc_mj.problem import Problem
-from ofc_mj.simulate import SupportsGains, Trajectories, check_gains
+from ofc_mj.simulate import SupportsGains, Trajectories, _closed_loop, check_gains
 
 __all__ = [
     "Gains",
@@ -144,10 +139,6 @@ def _transition(A, B, H, Ab, Bb, Hb, L, K) -> np.ndarray:
     return np.block([[A, -BL], [KH, Ab - BbL - KHb]])
 
 
-def _quadratic(v: np.ndarray, W: np.ndarray) -> np.ndarray:
-    return np.einsum("ki,ki->k", v @ W, v)
-
-
 def _vision_rows(real_tp: tasks.TaskProblem, pert: Perturbation) -> tuple[np.ndarray, bool]:
     """Where the seen positions go in the linear engine: buffer entries, or readings (d = 0)."""
     if real_tp.delay:
@@ -192,52 +183,32 @@ def simulate(
             raise TypeError("vision needs the real body as a TaskProblem")
         pert = Perturbation(tp, vision=vision)
         rows, in_state = _vision_rows(tp, pert)
-        see = (np.asarray(tp.plant.position_index, int)[:2], rows, in_state, vision)
+        see = _Seen(np.asarray(tp.plant.position_index, int)[:2], rows, in_state, vision)
     with np.errstate(over="ignore", invalid="ignore"):
-        out = _closed_loop(problem, belief, L, K, noise, see)
+        out = _closed_loop(problem, L, K, noise, belief=belief, seen=see)
     if not np.all(np.isfinite(out[-1])):
         raise FloatingPointError("mismatch.simulate: a trial's cost overflowed")
     return Trajectories.handed_over(*out)
 
 
-def _closed_loop(problem, belief, L, K, noise, see):
-    """``(x, xhat, u, y, cost)``: the operations of :func:`ofc_mj.simulate.simulate`."""
-    N, T, n, m, p = noise.n_trials, problem.T, problem.n, problem.m, problem.p
-    A, B, H, Q, R = problem.A, problem.B, problem.H, problem.Q, problem.R
-    Ab, Bb, Hb = belief.A, belief.B, belief.H
-    x, xhat = np.empty((N, T, n)), np.empty((N, T, n))
-    u, y = np.empty((N, T - 1, m)), np.empty((N, T - 1, p))
-    xt = initial_states(problem, noise)
-    ht = np.broadcast_to(belief.x1, (N, n)).copy()
-    x[:, 0], xhat[:, 0] = xt, ht
-    cost = np.zeros(N)
-    for t in range(T - 1):
-        ut = -(ht @ L[t].T)
-        cost += _quadratic(xt, Q[t]) + _quadratic(ut, R[t])
-        clean = xt @ H[t].T
-        if see is not None and not see[2]:
-            clean[:, see[1]] = see[3].seen(xt[:, see[0]])
-        yt = clean + sensor_term(problem.D, problem.D0, noise.eps_y[:, t], noise.omega[:, t], xt)
-        x_next = (
-            xt @ A[t].T
-            + (ut + control_term(problem.C, noise.eps[:, t], ut)) @ B[t].T
-            + process_term(problem.C0, noise.xi[:, t])
-        )
-        if see is not None and see[2]:  # the buffer's newest slot holds what is seen
-            x_next[:, see[1]] = see[3].seen(xt[:, see[0]])
-        h_next = (
-            ht @ Ab[t].T
-            + ut @ Bb[t].T
-            + (yt - ht @ Hb[t].T) @ K[t].T
-            + estimator_term(belief.E0, noise.eta[:, t])
-        )
-        if not (np.all(np.isfinite(x_next)) and np.all(np.isfinite(h_next))):
-            raise FloatingPointError(f"mismatch.simulate: the loop diverged at step {t + 2}")
-        u[:, t], y[:, t] = ut, yt
-        x[:, t + 1], xhat[:, t + 1] = x_next, h_next
-        xt, ht = x_next, h_next
-    cost += _quadratic(xt, Q[T - 1])
-    return x, xhat, u, y, cost
+@dataclasses.dataclass(frozen=True)
+class _Seen:
+    """What the sensors report of the hand under a visual shift: ``vision.seen`` of the
+    hand's position (state entries ``hand``) in the sensor rows ``rows``, which are
+    the newest slot of the delay buffer when ``in_state`` (else the readings)."""
+
+    hand: np.ndarray
+    rows: np.ndarray
+    in_state: bool
+    vision: VisualShift
+
+    def reading(self, xt: np.ndarray, clean: np.ndarray) -> None:
+        if not self.in_state:
+            clean[:, self.rows] = self.vision.seen(xt[:, self.hand])
+
+    def state(self, xt: np.ndarray, x_next: np.ndarray) -> None:
+        if self.in_state:
+            x_next[:, self.rows] = self.vision.seen(xt[:, self.hand])
 
 
 def run_engines(

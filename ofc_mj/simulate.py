@@ -209,23 +209,37 @@ def _quadratic(v: np.ndarray, W: np.ndarray) -> np.ndarray:
 
 
 def _closed_loop(
-    problem: Problem, L: np.ndarray, K: np.ndarray, noise: Noise
+    problem: Problem, L: np.ndarray, K: np.ndarray, noise: Noise, *,
+    belief: Problem | None = None, seen=None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(x, xhat, u, y, cost)`` of every trial (the loop of the module docstring)."""
+    """``(x, xhat, u, y, cost)`` of every trial (the loop of the module docstring).
+
+    ``belief`` (default ``problem``): the model the estimator predicts with (its
+    ``A``, ``B``, ``H``, ``E0``, ``x1``), where it differs from the real plant's
+    (:mod:`ofc_mj.mismatch`).  ``seen``: an object whose ``reading(x_t, y)`` and
+    ``state(x_t, x_next)`` overwrite, in place, what the sensors report of ``x_t``
+    (the noise-free readings, or the newest slot of a delay buffer), e.g. a shifted
+    view of the hand; None for the plant's own sensors.
+    """
     N, T, n, m, p = noise.n_trials, problem.T, problem.n, problem.m, problem.p
     A, B, H, Q, R = problem.A, problem.B, problem.H, problem.Q, problem.R
+    belief = problem if belief is None else belief
+    Ab, Bb, Hb = belief.A, belief.B, belief.H
     x = np.empty((N, T, n))
     xhat = np.empty((N, T, n))
     u = np.empty((N, T - 1, m))
     y = np.empty((N, T - 1, p))
     xt = initial_states(problem, noise)
-    ht = np.broadcast_to(problem.x1, (N, n)).copy()
+    ht = np.broadcast_to(belief.x1, (N, n)).copy()
     x[:, 0], xhat[:, 0] = xt, ht
     cost = np.zeros(N)
     for t in range(T - 1):
         ut = -(ht @ L[t].T)
         cost += _quadratic(xt, Q[t]) + _quadratic(ut, R[t])
-        yt = xt @ H[t].T + sensor_term(
+        clean = xt @ H[t].T
+        if seen is not None:
+            seen.reading(xt, clean)
+        yt = clean + sensor_term(
             problem.D, problem.D0, noise.eps_y[:, t], noise.omega[:, t], xt
         )
         x_next = (
@@ -233,11 +247,13 @@ def _closed_loop(
             + (ut + control_term(problem.C, noise.eps[:, t], ut)) @ B[t].T
             + process_term(problem.C0, noise.xi[:, t])
         )
+        if seen is not None:
+            seen.state(xt, x_next)
         h_next = (
-            ht @ A[t].T
-            + ut @ B[t].T
-            + (yt - ht @ H[t].T) @ K[t].T
-            + estimator_term(problem.E0, noise.eta[:, t])
+            ht @ Ab[t].T
+            + ut @ Bb[t].T
+            + (yt - ht @ Hb[t].T) @ K[t].T
+            + estimator_term(belief.E0, noise.eta[:, t])
         )
         if not np.all(np.isfinite(x_next)):
             _raise_nonfinite("x", x_next, t + 1)

@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike
 
 from ofc_mj import tasks, validation
 from ofc_mj.controller import Solution, solve
+from ofc_mj.sims.path_stats import nearest_on_path
 
 __all__ = [
     "OpenLoop",
@@ -122,19 +123,6 @@ class Tracking:
     mismatch: np.ndarray
 
 
-def _nearest_on_path(path: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """The nearest point of the polyline ``path`` (T, k) to each of ``points`` (S, k)."""
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    den = np.einsum("sj,sj->s", ab, ab)
-    rel = points[:, None, :] - a[None]
-    lam = np.einsum("ksj,sj->ks", rel, ab) / np.where(den > 0, den, 1.0)
-    lam = np.clip(np.where(den > 0, lam, 0.0), 0.0, 1.0)
-    proj = a[None] + lam[..., None] * ab[None]
-    k = np.argmin(np.linalg.norm(proj - points[:, None, :], axis=2), axis=1)
-    return proj[np.arange(points.shape[0]), k]
-
-
 def fit_tracking(
     tp: tasks.TaskProblem,
     x_mean: ArrayLike,
@@ -179,8 +167,8 @@ def fit_tracking(
         ttp = rebuild(tp, tasks.track(make, plant, steps, targets), stop=stop)
         sol = solve(ttp.problem)
         got = sol.x_mean[:, : tp.nx][:, idx]
-        near = got[steps - 1] if match == "time" else _nearest_on_path(got, desired)
-        mismatch.append(float(np.linalg.norm(desired - _nearest_on_path(got, desired),
+        near = got[steps - 1] if match == "time" else nearest_on_path(got, desired)
+        mismatch.append(float(np.linalg.norm(desired - nearest_on_path(got, desired),
                                              axis=1).max()))
         if it < iterations:
             targets = targets + (desired - near)

@@ -72,11 +72,13 @@ def equal_arc_points(path, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def nearest_on_path(path, points) -> np.ndarray:
-    """The nearest point of the polyline ``path`` (T, 2) to each of ``points`` (K, 2)."""
+    """The nearest point of the polyline ``path`` (T, k) to each of ``points`` (K, k)
+    (hand paths, k = 2, or any state entries, as the trackers' adjustment uses it)."""
     path = np.asarray(path, dtype=float)
     pts = np.asarray(points, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] != 2:
-        raise ValueError(f"points must have shape (K, 2), got {pts.shape}")
+    k_dim = path.shape[-1]
+    if pts.ndim != 2 or pts.shape[1] != k_dim:
+        raise ValueError(f"points must have shape (K, {k_dim}), got {pts.shape}")
     a, b = path[:-1], path[1:]
     ab = b - a
     den = np.einsum("sj,sj->s", ab, ab)

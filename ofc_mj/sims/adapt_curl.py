@@ -383,7 +383,7 @@ from ofc_mj.sims.adapt_curl_plot import plot, scene  # noqa: E402  (uses this mo
 
 SPEC = SimSpec(
     name="adapt_curl",
-    weight=5,  # (seconds of a quick run: the order of run all's pieces)
+    weight=5,
     title="Adaptation to a curl force field",
     description="Centre-out reaches in a curl field: baseline, field, adapted, catch trials",
     config=Config,

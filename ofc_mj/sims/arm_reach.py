@@ -341,7 +341,7 @@ _PAPER = (
 
 SPEC = SimSpec(
     name="arm_reach",
-    weight=6.5,  # (seconds of a quick run: the order of run all's pieces)
+    weight=6.5,
     title="Centre-out reaches of a two-link arm, torque- and muscle-driven",
     description="8 targets at 10 cm, iLQG in MuJoCo vs minimum-jerk joint tracking; the gap "
                 "of one linearisation over 5-30 cm",

@@ -440,7 +440,7 @@ def scene(config, *, seed, n_trials: int) -> Scene:
 
 SPEC = SimSpec(
     name="exp2",
-    weight=2,  # (seconds of a quick run: the order of run all's pieces)
+    weight=2,
     title="Experiment 2: sequences of targets versus smooth curves",
     description=(
         "Experiment 2: 6-target sequences vs traced smooth curves over several layouts and "

@@ -354,7 +354,7 @@ def plot(result: SimResult) -> dict:
 
 SPEC = SimSpec(
     name="internal_noise",
-    weight=2,  # (seconds of a quick run: the order of run all's pieces)
+    weight=2,
     title="Internal noise: Todorov's fixed point against the best linear gains",
     description=("Via-point reach with internal estimation noise swept: solve's fixed point "
                  "against refine's exactly optimal linear gains (cost, bias, gains)"),

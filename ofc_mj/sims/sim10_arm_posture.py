@@ -450,7 +450,7 @@ def _notes(config: Config, metrics: dict, engines) -> str:
 
 SPEC = SimSpec(
     name="sim10",
-    weight=4.5,  # (seconds of a quick run: the order of run all's pieces)
+    weight=4.5,
     title="Arm posture: learned static law",
     description=(
         "Telescopic arm (M=2) posture: stationary sensory-feedback law learned by Nelder-Mead "

@@ -479,7 +479,7 @@ def scene(config, *, seed, n_trials: int) -> Scene:
 
 SPEC = SimSpec(
     name="sim3",
-    weight=6,  # (seconds of a quick run: the order of run all's pieces)
+    weight=6,
     title="Via points: 5 targets versus 21 on the same path",
     description=(
         "Via points: 5 targets (optimal passage times) vs 21 on the same path, a sweep over "

@@ -470,7 +470,7 @@ def scene(config, *, seed, n_trials: int) -> Scene:
 
 SPEC = SimSpec(
     name="sim4",
-    weight=4,  # (seconds of a quick run: the order of run all's pieces)
+    weight=4,
     title="Via points with one small target",
     description=(
         "Via points with one target half the size: variance at and after it, vs trackers, "

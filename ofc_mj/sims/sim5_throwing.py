@@ -355,7 +355,7 @@ def scene(config, *, seed, n_trials: int) -> Scene:
 
 SPEC = SimSpec(
     name="sim5",
-    weight=3,  # (seconds of a quick run: the order of run all's pieces)
+    weight=3,
     title="Throwing: release position and velocity covary",
     description="throwing: release at 750 ms, ball at (2.2, 0) m after 500 ms; "
     "release covariation",

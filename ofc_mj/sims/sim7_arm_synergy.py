@@ -393,7 +393,7 @@ def _paper_rows() -> tuple[PaperRow, ...]:
 
 SPEC = SimSpec(
     name="sim7",
-    weight=7,  # (seconds of a quick run: the order of run all's pieces)
+    weight=7,
     title="Telescopic arm: end-effector versus joint variance",
     description=(
         "Telescopic arm (M = 1..6), 4 targets: end-effector / joint-sum variance ratio of the "

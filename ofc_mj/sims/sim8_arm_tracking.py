@@ -396,7 +396,7 @@ def science(config: Config, ctx: Context) -> Outcome:
 
 SPEC = SimSpec(
     name="sim8",
-    weight=3,  # (seconds of a quick run: the order of run all's pieces)
+    weight=3,
     title="Telescopic arm: tracking the optimum's mean trajectory",
     description=(
         "Telescopic arm (M = 2): tracking the Sim 7 optimum's mean trajectory at four levels "

@@ -459,7 +459,7 @@ def scene(config, *, seed, n_trials: int) -> Scene:
 
 SPEC = SimSpec(
     name="sim9",
-    weight=7,  # (seconds of a quick run: the order of run all's pieces)
+    weight=7,
     title="Arm tracking a sinusoid",
     description=(
         "Telescopic arm (M=2) tracking a 1.5-4 Hz sinusoid: joint phase, control correlation, "

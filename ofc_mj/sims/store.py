@@ -32,7 +32,6 @@ from ofc_mj.sims.base import SimResult, load_result, save_result
 __all__ = [
     "Rendered",
     "clean_leftovers",
-    "formats_for",
     "load_result",
     "make_folder",
     "render_figures",
@@ -197,20 +196,16 @@ def write_result(result: SimResult, out: Path, *,
     return write_atomically(Path(out), result.sim, fill)
 
 
-def formats_for(result: SimResult) -> tuple[str, ...]:
-    """The formats a run writes its figures in: :data:`QUICK_FORMATS` at quick size, else
-    :data:`FIGURE_FORMATS`."""
-    return QUICK_FORMATS if result.size == "quick" else FIGURE_FORMATS
-
-
 def render_result(result: SimResult) -> dict[str, bytes]:
-    """The simulation's figures of ``result``, rendered (:func:`render_figures`) in
-    :func:`formats_for` ``result``."""
+    """The simulation's figures of ``result``, rendered (:func:`render_figures`): at
+    quick size in :data:`QUICK_FORMATS` at :data:`QUICK_DPI`, else in
+    :data:`FIGURE_FORMATS` at :data:`FIGURE_DPI`."""
     from ofc_mj import plotting, sims
 
+    quick = result.size == "quick"
     with plotting.style():
-        quick = result.size == "quick"
-        return render_figures(sims.get(result.sim).plot(result), formats=formats_for(result),
+        return render_figures(sims.get(result.sim).plot(result),
+                              formats=QUICK_FORMATS if quick else FIGURE_FORMATS,
                               dpi=QUICK_DPI if quick else FIGURE_DPI)
 
 

@@ -391,12 +391,10 @@ def _run_pieces(names, configs, args, executor, run: _Run, check_plants: bool) -
               for n in order]
     if check_plants:
         from ofc_mj import validate
-        from ofc_mj.sims.store import FIGURE_FORMATS, QUICK_FORMATS
 
         pieces.insert(0, Piece(_VALIDATION, validate.run_and_render,
                                kwargs={"n_trials": 20 if args.quick else 100, "seed": args.seed,
-                                       "formats": QUICK_FORMATS if args.quick
-                                       else FIGURE_FORMATS}))
+                                       "quick": args.quick}))
     try:  # each is written as soon as it finishes
         run_pieces(pieces, executor=executor, on_done=run.write)
     except PieceError as exc:

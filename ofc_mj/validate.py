@@ -311,22 +311,23 @@ def run(*, n_trials: int = 100, seed: int = 0, cases=CASES, nonlinear=NONLINEAR_
 FIGURE_DPI = 110
 
 
-def render(report: dict, *, formats: tuple[str, ...] | None = None) -> dict[str, bytes]:
-    """The validation figures of ``report``, rendered (``{file name: content}``), in
-    ``formats`` (default :data:`ofc_mj.sims.store.FIGURE_FORMATS`)."""
+def render(report: dict, *, quick: bool = False) -> dict[str, bytes]:
+    """The validation figures of ``report``, rendered (``{file name: content}``) as a run
+    of that size renders its figures (:func:`ofc_mj.sims.store.rendering`; full size at
+    :data:`FIGURE_DPI`)."""
     from ofc_mj.plotting import style
-    from ofc_mj.sims.store import FIGURE_FORMATS, render_figures
+    from ofc_mj.sims.store import render_figures, rendering
 
     with style():
-        return render_figures(plot(report), dpi=FIGURE_DPI, formats=formats or FIGURE_FORMATS)
+        return render_figures(plot(report), **rendering(quick, dpi=FIGURE_DPI))
 
 
 def run_and_render(*, n_trials: int = 100, seed: int = 0,
-                   formats: tuple[str, ...] | None = None) -> tuple[dict, dict[str, bytes]]:
+                   quick: bool = False) -> tuple[dict, dict[str, bytes]]:
     """:func:`run` on every plant and body, and its figures (:func:`render`): an
     executor piece, so that a run of every simulation validates in a worker."""
     report = run(n_trials=n_trials, seed=seed)
-    return report, render(report, formats=formats)
+    return report, render(report, quick=quick)
 
 
 def write(report: dict, out: Path, *, figures: bool | dict[str, bytes] = True) -> Path:

@@ -253,12 +253,12 @@ def test_a_figure_failing_in_a_worker_keeps_that_result_and_writes_the_others(
     assert json.loads((kept / "summary.json").read_text())["config"]["fail_in_plot"] is True
 
 
-def _cheap_check(*, n_trials, seed, formats):
+def _cheap_check(*, n_trials, seed, quick):
     """run all's plant check on one plant (a module-level function: a pool's piece)."""
     from ofc_mj import validate
 
     report = validate.run(n_trials=2, seed=seed, cases=validate.CASES[:1], nonlinear=())
-    return report, validate.render(report, formats=formats)
+    return report, validate.render(report, quick=quick)
 
 
 @pytest.mark.parametrize("workers", ["1", "2"])
@@ -276,6 +276,13 @@ def test_run_all_checks_the_plants_as_one_more_piece(tmp_path, fake, monkeypatch
     assert [e["passed"] for e in report["plants"]] == [True]
     assert sorted(p.suffix for p in (tmp_path / "validation").iterdir()) == [".png"]  # quick
     assert (tmp_path / "index.html").is_file() and (tmp_path / fake / "hist.png").is_file()
+    from PIL import Image
+
+    from ofc_mj.sims import store
+
+    for png in [*(tmp_path / "validation").iterdir(), tmp_path / fake / "hist.png"]:
+        with Image.open(png) as image:  # one quick resolution for every figure of the run
+            assert image.info["dpi"] == pytest.approx((store.QUICK_DPI,) * 2, abs=0.01), png
 
 
 def test_a_multi_simulation_run_starts_the_heaviest_pieces_first(tmp_path, fake, monkeypatch):

@@ -36,6 +36,7 @@ __all__ = [
     "make_folder",
     "render_figures",
     "render_result",
+    "rendering",
     "run_and_render",
     "save_figures",
     "save_result",
@@ -56,6 +57,15 @@ FIGURE_DPI = 120
 QUICK_DPI = 100
 #: zlib level of the PNGs: the fastest (larger files; drawing, not encoding, is the cost).
 PNG_COMPRESS_LEVEL = 1
+
+
+def rendering(quick: bool, *, dpi: int = FIGURE_DPI) -> dict[str, Any]:
+    """How figures of a run are rendered (keyword arguments of :func:`render_figures`):
+    at quick size in :data:`QUICK_FORMATS` at :data:`QUICK_DPI`, else in
+    :data:`FIGURE_FORMATS` at ``dpi`` (a figure family's full-size resolution)."""
+    if quick:
+        return {"formats": QUICK_FORMATS, "dpi": QUICK_DPI}
+    return {"formats": FIGURE_FORMATS, "dpi": dpi}
 
 
 def render_figures(figures: Mapping[str, Any], *, dpi: int = FIGURE_DPI,
@@ -197,16 +207,13 @@ def write_result(result: SimResult, out: Path, *,
 
 
 def render_result(result: SimResult) -> dict[str, bytes]:
-    """The simulation's figures of ``result``, rendered (:func:`render_figures`): at
-    quick size in :data:`QUICK_FORMATS` at :data:`QUICK_DPI`, else in
-    :data:`FIGURE_FORMATS` at :data:`FIGURE_DPI`."""
+    """The simulation's figures of ``result``, rendered (:func:`render_figures`) as its
+    size asks (:func:`rendering`)."""
     from ofc_mj import plotting, sims
 
-    quick = result.size == "quick"
     with plotting.style():
         return render_figures(sims.get(result.sim).plot(result),
-                              formats=QUICK_FORMATS if quick else FIGURE_FORMATS,
-                              dpi=QUICK_DPI if quick else FIGURE_DPI)
+                              **rendering(result.size == "quick"))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -28,23 +28,23 @@ closed loop ``F`` of the gains (of the current gains for the minimiser, of the
 new ones for the recursion).
 
 Compilation: :func:`_refine_kernel` is the only function compiled for Python,
-once: :func:`run` passes C-contiguous writable float64 arrays (``CC``, ``EE``,
-``DD0`` as stacks of one matrix, :func:`stacks`), the mode as a numpy int64,
-the work matrices as a :class:`Work` and the leaves' options as
-:data:`~ofc_mj._refine_ops.OPTIONS`.  The steps are inlined into it (numba IR
-inlining; one call site each, the closed loop's two), so that they are compiled
-once, there.  Each is a sequence of calls to the once-compiled leaves of
-:mod:`ofc_mj._refine_ops`, on matrices named as a stack and an index
-(``w.nn, _Zhh`` for the work matrix ``Zhh``, ``Z, t`` for ``Z_t``): the kernel
-takes no array view itself, and its leaves' options are run-time values, so
-that LLVM does not inline a specialised copy of a leaf at each of its ~150
-call sites (see :mod:`ofc_mj._refine_ops`).  Nothing is allocated in compiled
-code (no reference counting is compiled), and every product is one ``np.dot``
-of the formula's operands, in the formula's order and association
-(``Zn_hh += (K W K' + EE)`` is ``K W K'``, plus ``EE``, added to ``Zn_hh``).
-``cache=True``: numba keys each cached function on its own source file only, so
-after editing :mod:`ofc_mj._refine_ops` delete the ``__pycache__`` of the
-package (the kernel holds compiled copies of its leaves).
+once (with the LLVM options of :mod:`ofc_mj._jit`): :func:`run` passes
+C-contiguous writable float64 arrays (``CC``, ``EE``, ``DD0`` as stacks of one
+matrix, :func:`stacks`), the mode as a numpy int64, the work matrices as a
+:class:`Work` and the leaves' options as :data:`~ofc_mj._refine_ops.OPTIONS`.
+The steps are inlined into it (numba IR inlining; one call site each, the closed
+loop's two), so that they are compiled once, there. Each is a sequence of calls
+to the once-compiled leaves of :mod:`ofc_mj._refine_ops`, on matrices named as a
+stack and an index (``w.nn, _Zhh`` for the work matrix ``Zhh``, ``Z, t`` for
+``Z_t``): the kernel takes no array view itself, and its leaves' options are
+run-time values, so that LLVM does not inline a specialised copy of a leaf at
+each of its ~150 call sites (see :mod:`ofc_mj._refine_ops`). Nothing is
+allocated in compiled code (no reference counting is compiled), and every
+product is one ``np.dot`` of the formula's operands, in the formula's order and
+association (``Zn_hh += (K W K' + EE)`` is ``K W K'``, plus ``EE``, added to
+``Zn_hh``). ``cache=True``: numba keys each cached function on its own source
+file only, so after editing :mod:`ofc_mj._refine_ops` delete the ``__pycache__``
+of the package (the kernel holds compiled copies of its leaves).
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from . import _jit
 from ._refine_ops import (
     _ZERO,
     OPTIONS,
@@ -397,5 +398,5 @@ def run(model: tuple, mode: np.int64, L: np.ndarray, K: np.ndarray, Z: np.ndarra
             raise ValueError("the gradient is written in place: C-contiguous writable float64")
     gL = L if gL is None else gL
     gK = K if gK is None else gK
-    return float(_refine_kernel(model, L, K, Z, P, gL, gK, np.int64(mode), float(ridge), w,
-                                 OPTIONS))
+    return float(_jit.call(_refine_kernel, model, L, K, Z, P, gL, gK, np.int64(mode),
+                           float(ridge), w, OPTIONS))

@@ -65,8 +65,9 @@ writes included, so that it allocates nothing) and reports the result.  The
 arguments are always of the same types (C-contiguous float64 arrays, writable
 except ``Q``, ``S1``, ``x1``; uint64 sparse indices), so that one compiled
 specialisation serves every problem (``cache=True``: the first call in a fresh
-environment compiles for some 10 s, later processes load the cache in a fraction
-of a second; ``benchmarks/bench_compile.py`` measures it).
+environment compiles for some 7-10 s, with the LLVM options of :mod:`ofc_mj._jit`,
+later processes load the cache in a fraction of a second;
+``benchmarks/bench_compile.py`` measures it).
 ``SiE``, ``SiX``, ``Sx`` and ``Se`` are made exactly symmetric at every step (the
 upper triangle of the sum of the step's terms is computed and mirrored): in
 this arrangement of the updates an antisymmetric rounding error would grow like
@@ -92,7 +93,7 @@ import warnings
 
 import numpy as np
 
-from . import validation
+from . import _jit, validation
 from ._kernels import Buffers, Model, Noise, _solve_kernel, work_shapes
 from ._kernels_ops import Operator
 from .problem import Problem
@@ -291,8 +292,8 @@ def _iterate(pr: Problem, L: np.ndarray, tol: float, max_iter: int):
     model, noise, buf = _model(pr), _noise(pr), _buffers(pr, L, max_iter)
     it, cur, change = 0, 0, np.inf
     while True:
-        status, t, it, cur, change = _solve_kernel(model, noise, tol, max_iter, it, cur,
-                                                   change, buf)  # fmt: skip
+        status, t, it, cur, change = _jit.call(_solve_kernel, model, noise, tol, max_iter,
+                                               it, cur, change, buf)  # fmt: skip
         if status != 4:
             break
         grown = np.empty(min(max_iter, 2 * it))  # the history is full: grow it, go on

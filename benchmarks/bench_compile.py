@@ -29,9 +29,15 @@ and counts the specialisations each dispatcher holds.  A second process on
 the same (now filled) cache times the loads from the cache (``cached``).
 The machine may be shared, so both the wall time and the process's CPU time
 are reported (the CPU time is what the compilation itself costs; the wall time
-also counts waiting for the cores).
+also counts waiting for the cores), and before each cold process a fixed
+pure-Python loop (20 million integer additions) is timed: the machine's speed at
+the time, to read the absolute times by.
 
-    python benchmarks/bench_compile.py [--repeat 1] [--json out.json]
+``--compare-defaults`` also runs, after each cold process, one whose kernels
+compile with numba's default LLVM options instead of the package's
+(:mod:`ofc_mj._jit`), and reports the paired ratio of their compile times.
+
+    python benchmarks/bench_compile.py [--repeat 1] [--compare-defaults] [--json out.json]
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -51,7 +58,10 @@ CHILD = r"""
 import json, sys, time, warnings
 t0, c0 = time.perf_counter(), time.process_time()
 import numpy as np
-from ofc_mj import _kernels, _kernels_ops
+from ofc_mj import _jit, _kernels, _kernels_ops
+if {defaults}:  # numba's own values: llvm_options() then changes nothing
+    from numba.core import config
+    _jit.LLVM_OPTIONS.update(OPT=int(config.OPT), LOOP_VECTORIZE=config.LOOP_VECTORIZE)
 from ofc_mj.controller import ConvergenceWarning, SolverError, solve
 from ofc_mj.problem import Problem
 sys.path.insert(0, {bench!r})
@@ -124,9 +134,17 @@ print(json.dumps(dict(import_wall=t1 - t0, import_cpu=c1 - c0, compile_wall=t2 -
 """
 
 
-def run_child(cache_dir: str) -> dict:
+def machine_reference() -> float:
+    """Seconds of a fixed pure-Python loop (20 million integer additions)."""
+    t0, total = time.perf_counter(), 0
+    for i in range(20_000_000):
+        total += i
+    return time.perf_counter() - t0
+
+
+def run_child(cache_dir: str, *, defaults: bool = False) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    code = CHILD.format(bench=str(ROOT / "benchmarks"))
+    code = CHILD.format(bench=str(ROOT / "benchmarks"), defaults=defaults)
     # run in the (empty) cache folder: the package is imported from where Python finds it
     # (the installed one, or PYTHONPATH's), not from the working directory
     out = subprocess.run(
@@ -139,14 +157,20 @@ def run_child(cache_dir: str) -> dict:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=1, help="cold processes (median)")
+    ap.add_argument("--compare-defaults", action="store_true",
+                    help="also compile with numba's default LLVM options (paired ratio)")
     ap.add_argument("--json", type=pathlib.Path, default=None, help="write results here")
     args = ap.parse_args(argv)
 
-    cold, cached = [], []
+    cold, cached, defaults, reference = [], [], [], []
     for _ in range(args.repeat):
+        reference.append(machine_reference())
         with tempfile.TemporaryDirectory(prefix="ofc_mj_numba_") as cache_dir:
             cold.append(run_child(cache_dir))
             cached.append(run_child(cache_dir))
+        if args.compare_defaults:
+            with tempfile.TemporaryDirectory(prefix="ofc_mj_numba_") as cache_dir:
+                defaults.append(run_child(cache_dir, defaults=True))
 
     def med(runs, key):
         return statistics.median(r[key] for r in runs)
@@ -172,9 +196,15 @@ def main(argv=None) -> dict:
     res["cached_refine_cpu"] = med(cached, "refine_cpu")
     res["specialisations"] = cold[-1]["specialisations"]
     res["repeat"] = args.repeat
+    res["machine_reference_s"] = reference
     print(
         f"cold compile of the solver (empty NUMBA_CACHE_DIR, one process, median of "
         f"{args.repeat}): {res['compile_wall']:.1f} s wall, {res['compile_cpu']:.1f} s CPU"
+        f" (runs: {', '.join(f'{w:.1f}' for w in (r['compile_wall'] for r in cold))} s)"
+    )
+    print(
+        f"  machine reference (20 M pure-Python additions): "
+        f"{', '.join(f'{r:.2f}' for r in reference)} s before the cold runs"
     )
     print(
         f"  import {res['import_wall']:.2f} s wall ({res['import_cpu']:.2f} s CPU); "
@@ -189,6 +219,17 @@ def main(argv=None) -> dict:
         f"filled cache {res['cached_refine_wall']:.2f} s wall ({res['cached_refine_cpu']:.2f} s "
         f"CPU)"
     )
+    if defaults:
+        for key in ("compile_cpu", "refine_cpu"):
+            res[f"defaults_{key}"] = med(defaults, key)
+            res[f"ratio_{key}"] = statistics.median(
+                a[key] / b[key] for a, b in zip(cold, defaults, strict=True))
+        print(
+            f"  with numba's default LLVM options instead: the solver "
+            f"{res['defaults_compile_cpu']:.1f} s CPU, refine {res['defaults_refine_cpu']:.1f}"
+            f" s CPU; the package's options take {res['ratio_compile_cpu']:.2f}x and "
+            f"{res['ratio_refine_cpu']:.2f}x of that (medians of paired runs)"
+        )
     specs = res["specialisations"]
     many = {k: v for k, v in specs.items() if v > 1}
     print(

@@ -59,9 +59,11 @@ def call(kernel: Any, *args: Any) -> Any:
     under :func:`llvm_options` first when this process has no specialisation of it yet.
 
     The specialisation is the one the call itself would make (the arguments' numba
-    types); the kernels are compiled once, for one, so a later call finds it.
+    types); the kernels are compiled once, for one, so a later call finds it.  A plain
+    function (numba's ``NUMBA_DISABLE_JIT=1`` leaves the kernels as such) is called.
     """
-    if not kernel.overloads:
+    overloads = getattr(kernel, "overloads", None)  # None: a plain function
+    if overloads is not None and not overloads:
         signature = tuple(kernel.typeof_pyval(a) for a in args)
         with llvm_options():
             kernel.compile(signature)

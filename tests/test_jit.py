@@ -52,6 +52,11 @@ def test_call_compiles_once_the_specialisation_a_call_makes():
     assert len(kernel.signatures) == 1
 
 
+def test_a_plain_function_is_called():
+    """Under NUMBA_DISABLE_JIT=1 the kernels are plain functions: called as they are."""
+    assert _jit.call(_products, np.eye(2), np.ones((2, 3)), np.empty((2, 3))) == 6.0
+
+
 def test_results_are_bit_identical_to_numbas_defaults():
     """The options change the code's speed, never its floating-point operations."""
     ours, default = numba.njit(_products), numba.njit(_products)

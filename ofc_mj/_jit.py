@@ -9,8 +9,9 @@ numba's defaults (``-O3``, loop vectorizer on):
 * the same results, bit for bit: numba's code carries no fast-math flags, so no
   optimisation may reorder, fuse or contract a floating-point operation (the
   vectorizer only vectorizes loops whose lanes are independent);
-* about a tenth less time compiling (the solver's cold compile 8.1 -> 7.2 s,
-  refine's 4.1 -> 3.8 s, ``benchmarks/bench_compile.py``);
+* less time compiling: 6-11% in quiet paired runs (the solver's cold compile
+  8.1 -> 7.2 s, refine's 4.1 -> 3.8 s), 1-2% in a noisy one
+  (``benchmarks/bench_compile.py --compare-defaults``);
 * the same speed within 2% (the via-point solve at n = 10 some 7% faster, at
   n = 34 up to 2% slower, ``benchmarks/bench_solver.py``, ``bench_refine.py``).
 

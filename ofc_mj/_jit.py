@@ -12,8 +12,9 @@ numba's defaults (``-O3``, loop vectorizer on):
 * less time compiling: 6-11% in quiet paired runs (the solver's cold compile
   8.1 -> 7.2 s, refine's 4.1 -> 3.8 s), 1-2% in a noisy one
   (``benchmarks/bench_compile.py --compare-defaults``);
-* the same speed within 2% (the via-point solve at n = 10 some 7% faster, at
-  n = 34 up to 2% slower, ``benchmarks/bench_solver.py``, ``bench_refine.py``).
+* at most 2% slower where it runs slower: the via-point solve at n = 10 some 7%
+  faster, at n = 34 up to 2% slower, refine the same within the noise
+  (``benchmarks/bench_solver.py``, ``bench_refine.py``).
 
 The options are numba's configuration values ``OPT`` and ``LOOP_VECTORIZE``,
 which numba reads when it makes the LLVM pass managers of a compilation.  They

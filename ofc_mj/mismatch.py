@@ -51,9 +51,8 @@ import dataclasses
 
 import numpy as np
 from numpy.typing import ArrayLike
-from threadpoolctl import threadpool_limits
 
-from ofc_mj import tasks, validation
+from ofc_mj import blas, tasks, validation
 from ofc_mj.evaluate import Evaluation, propagate
 from ofc_mj.fields import ForceField, Perturbation, VisualShift, field_model
 from ofc_mj.noise import (
@@ -128,7 +127,7 @@ def evaluate(real: Problem, belief: Problem, L: ArrayLike, K: ArrayLike) -> Eval
     L = validation.array("L", L, shape=(T - 1, m, n))
     K = validation.array("K", K, shape=(T - 1, n, p))
     # small products: BLAS threads only contend (measured 20x slower on a shared machine)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with blas.one_thread():
         return propagate(real, belief, L, K, who="mismatch.evaluate")
 
 
@@ -238,7 +237,7 @@ def run_engines(
     noise = draw_noise(body.problem, n_trials, rng=np.random.default_rng(seed))
     pert = Perturbation(body, field=field, vision=vision)
     out: dict[str, Trajectories] = {}
-    with threadpool_limits(limits=1, user_api="blas"):
+    with blas.one_thread():
         for e in engines:
             if e == "linear":
                 out[e] = simulate(real_linear, solution, belief=believed, vision=vision,
@@ -253,7 +252,7 @@ def mean_path(real: Problem, belief: Problem, solution: SupportsGains) -> np.nda
     """The exact mean state (T, n) of the mismatched loop (the mean part of :func:`evaluate`)."""
     _check_pair(real, belief)
     L, K = check_gains(real, solution)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with blas.one_thread():
         return _mean_response(real, belief, L, K, inject=False)[:, :, 0]
 
 
@@ -301,7 +300,7 @@ def feedforward_gains(
     target = validation.array("target", target, shape=(real.problem.T, rows.size))
     w = np.ones(rows.size) if weights is None else validation.array("weights", weights,
                                                                     shape=(rows.size,))
-    with threadpool_limits(limits=1, user_api="blas"):
+    with blas.one_thread():
         resp = _mean_response(real.problem, belief.problem, L, K)[:, rows]  # (T, r, M)
         J = (resp[:, :, 1:] * w[None, :, None]).reshape(-1, resp.shape[2] - 1)
         b = ((target - resp[:, :, 0]) * w).reshape(-1)

@@ -58,15 +58,13 @@ exception (``exc.partial``).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import os
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from threadpoolctl import ThreadpoolController
 
-from ofc_mj import mjstep, validation
+from ofc_mj import blas, mjstep, validation
 from ofc_mj.actdyn import no_python_act_dyn
 from ofc_mj.errors import FieldsError
 from ofc_mj.noise import Noise, RngLike, check_n_trials, draw_noise, resolve_noise
@@ -235,7 +233,7 @@ def run(
     # batch's stepping threads: one BLAS thread runs the loop 4x faster here.
     with (
         mjstep.open_batch(tp.plant.model, noise.n_trials, nthread) as sim,
-        _blas_controller().limit(limits=1, user_api="blas"),
+        blas.one_thread(),
         np.errstate(over="ignore", invalid="ignore"),
     ):
         try:
@@ -245,12 +243,6 @@ def run(
         finally:
             loop.release()
     return loop.result()
-
-
-@functools.cache
-def _blas_controller() -> ThreadpoolController:
-    """threadpoolctl's view of the loaded BLAS libraries (found once per process)."""
-    return ThreadpoolController()
 
 
 # ------------------------------------------------------------------------------ compare

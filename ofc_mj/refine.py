@@ -123,10 +123,9 @@ import warnings
 
 import numpy as np
 from numpy.typing import ArrayLike
-from threadpoolctl import threadpool_limits
 
 from ofc_mj import _refine_kernels as kernels
-from ofc_mj import validation
+from ofc_mj import blas, validation
 from ofc_mj._lbfgs import lbfgs
 from ofc_mj.controller import ConvergenceWarning, Solution, solve
 from ofc_mj.evaluate import evaluate
@@ -283,7 +282,7 @@ def gradient(problem: Problem, L: ArrayLike, K: ArrayLike) -> Gradient:
     """
     validation.instance("problem", problem, Problem, "an ofc_mj.Problem")
     L, K = _check_gains(problem, L, K)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with blas.one_thread():
         cost, dual, gL, gK = _Moments(problem).gradient(L, K)
     if not (np.isfinite(cost) and np.isfinite(dual)):
         raise FloatingPointError("gradient: the moments overflowed (the closed loop diverges)")
@@ -310,7 +309,7 @@ def joint_moments(problem: Problem, L: ArrayLike, K: ArrayLike) -> np.ndarray:
     validation.instance("problem", problem, Problem, "an ofc_mj.Problem")
     L, K = _check_gains(problem, L, K)
     mo = _Moments(problem)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with blas.one_thread():
         cost = mo.cost(L, K)
     if not np.isfinite(cost):
         raise FloatingPointError("joint_moments: the moments overflowed (the closed loop "
@@ -474,7 +473,7 @@ def refine(
     run = _Run(L=L0.copy(), K=K0.copy(), cost=start_cost, tol=tol, max_iter=max_iter)
     # products of (2n, 2n) matrices: BLAS threads only contend (measured 100x slower
     # on a loaded 2-core machine)
-    with np.errstate(all="ignore"), threadpool_limits(limits=1, user_api="blas"):
+    with np.errstate(all="ignore"), blas.one_thread():
         _sweeps(mo, run)
         swept = (run.L, run.K, run.cost)
         if not run.converged and run.left > 0:

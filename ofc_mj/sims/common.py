@@ -18,8 +18,8 @@ from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from ofc_mj import blas
 from ofc_mj.params import ARM, POINT_MASS, Setting
 from ofc_mj.sims.base import check_engine
 from ofc_mj.simulate import SupportsGains, Trajectories, draw_noise, simulate
@@ -76,7 +76,7 @@ def run_engines(
     noise = draw_noise(task_problem.problem, n_trials, rng=np.random.default_rng(seed))
     out: dict[str, Trajectories] = {}
     # (N, n) x (n, n) products: BLAS threads only add contention (measured 4x slower).
-    with threadpool_limits(limits=1, user_api="blas"):
+    with blas.one_thread():
         for e in engines:
             try:
                 if e == "linear":

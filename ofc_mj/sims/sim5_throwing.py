@@ -101,9 +101,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
-from ofc_mj import validation
+from ofc_mj import blas, validation
 from ofc_mj.controller import solve
 from ofc_mj.scene import Scene, check_trials, mujoco_states, throw_markers, throw_qpos
 from ofc_mj.sims import throw
@@ -202,7 +201,7 @@ def science(config: Config, ctx: Context) -> Outcome:
     """Solve Sim 5 and its competitor, run both in the engines asked for (common
     random numbers: the same noise draws for both controllers and engines)."""
     task = config.task
-    with threadpool_limits(1, user_api="blas"):
+    with blas.one_thread():
         tp = build(task)
         sol = solve(tp.problem)
         trajs = run_engines(tp, sol, n_trials=config.n_trials, seed=ctx.seed, engine=ctx.engine)

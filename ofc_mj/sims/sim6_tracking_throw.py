@@ -93,9 +93,8 @@ import dataclasses
 import math
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
-from ofc_mj import tasks, validation
+from ofc_mj import blas, tasks, validation
 from ofc_mj.controller import solve
 from ofc_mj.evaluate import evaluate
 from ofc_mj.problem import Problem
@@ -232,7 +231,7 @@ def _engine_metrics(tp5, task, trajs, engine: str, *, perm, n_plot: int, data: d
 def science(config: Config, ctx: Context) -> Outcome:
     """Build and solve both controllers, run them with common random numbers, score by Sim 5."""
     task = config.task
-    with threadpool_limits(1, user_api="blas"):
+    with blas.one_thread():
         tp5 = throw.build(task)
         sol5 = solve(tp5.problem)
         tr = throw.tracker(tp5, sol5, n_points=config.n_points,

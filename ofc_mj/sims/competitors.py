@@ -167,9 +167,9 @@ def fit_tracking(
         ttp = rebuild(tp, tasks.track(make, plant, steps, targets), stop=stop)
         sol = solve(ttp.problem)
         got = sol.x_mean[:, : tp.nx][:, idx]
-        near = got[steps - 1] if match == "time" else nearest_on_path(got, desired)
-        mismatch.append(float(np.linalg.norm(desired - nearest_on_path(got, desired),
-                                             axis=1).max()))
+        on_path = nearest_on_path(got, desired)
+        near = got[steps - 1] if match == "time" else on_path
+        mismatch.append(float(np.linalg.norm(desired - on_path, axis=1).max()))
         if it < iterations:
             targets = targets + (desired - near)
     return Tracking(ttp, sol, steps, desired, targets, np.array(mismatch))

@@ -81,13 +81,13 @@ def render_figures(figures: Mapping[str, Any], *, dpi: int = FIGURE_DPI,
 
     import matplotlib.pyplot as plt
 
+    options = {"png": {"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}}
     rendered: dict[str, bytes] = {}
     for name, fig in figures.items():
         try:
             for i, ext in enumerate(formats):
                 buffer = io.BytesIO()
-                png = {"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}
-                fig.savefig(buffer, format=ext, dpi=dpi, **(png if ext == "png" else {}))
+                fig.savefig(buffer, format=ext, dpi=dpi, **options.get(ext, {}))
                 rendered[f"{name}.{ext}"] = buffer.getvalue()
                 if i == 0:
                     fig.set_layout_engine("none")  # keep the layout just computed

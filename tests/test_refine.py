@@ -207,7 +207,6 @@ def test_monte_carlo_of_refined_gains_agrees_with_their_cost_mujoco():
     assert abs(mj.cost_mean - r.cost) < MC_SE * mj.cost_sem
 
 
-
 def test_one_compiled_specialisation_serves_every_call():
     """The kernel and its leaves are compiled once: every noise term or none, read-only
     gains, each pass (moments, adjoint with and without the gradient, both sweeps)."""

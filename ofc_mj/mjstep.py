@@ -29,7 +29,7 @@ step a batch from one thread, and let no other thread change the callback
 while it is open (a change between two steps is noticed, and the batch goes
 on on the Python path with a warning).
 
-A MuJoCo error, or a warning counter or status that rises (bad qpos, qvel, qacc,
+A MuJoCo error, or a warning counter that rises (bad qpos, qvel, qacc,
 ctrl, after which MuJoCo would reset the trial), raises :class:`StepError`
 naming the trials; the caller says at which step.
 """
@@ -116,10 +116,10 @@ class BatchStepper:
         self.act[:] = act
 
     def _failed(self) -> np.ndarray | None:
-        """Trials whose warning counters or status rose, or None."""
-        status = self.batch.status
-        if self.warning.any() or status.any():
-            return np.nonzero(self.warning.any(axis=1) | (status != 0))[0]
+        """Trials whose warning counters rose, or None.  (A MuJoCo error, a nonzero
+        ``batch.status``, is raised by the batch's call itself.)"""
+        if self.warning.any():
+            return np.nonzero(self.warning.any(axis=1))[0]
         return None
 
     def forward(self) -> None:

@@ -228,7 +228,8 @@ def run(
     nthread = _check_nthread(nthread, noise.n_trials)
     _check_plant_fits(tp)
     belief = tp.problem if belief is None else _check_belief(tp.problem, belief)
-    loop = ClosedLoop(tp, L, K, noise, belief=belief, perturbation=perturbation)
+    loop = ClosedLoop(tp, L, K, noise, belief=belief, perturbation=perturbation,
+                      threads=nthread)
     # BLAS threads on these (N, n) x (n, n) products only contend with the
     # batch's stepping threads: one BLAS thread runs the loop 4x faster here.
     with (

@@ -22,6 +22,9 @@ block, and the next block's draws are copied in (``to_time_first``).  The cost
 is ``sum_t q_t`` over the steps with ``Q_t != 0`` followed by ``sum_t r_t``,
 added in that order: the numbers of :func:`cost`.
 
+At the end of a block nothing else runs: with two or more batch threads the
+copies are split by trials between the loop's thread and one helper thread
+(:func:`split_trials`; they are nogil loops), which halves their time.
 (Copying in a helper thread while the loop goes on did not pay: between two
 batch steps its copies competed with the loop for the memory, during one with
 the batch's threads for the cores.)
@@ -33,6 +36,10 @@ fresh memory costs a page fault per page at its first write.
 from __future__ import annotations
 
 import dataclasses
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -50,6 +57,37 @@ SCRATCH_BYTES = 64 * 2**20
 DRAWS = ("eps", "xi", "eps_y", "omega", "eta")
 
 _spare: list[np.ndarray] = []
+_helper: ThreadPoolExecutor | None = None
+_helper_lock = threading.Lock()
+
+
+def _forget_helper() -> None:
+    """In a forked child: the parent's helper thread does not exist there."""
+    global _helper, _helper_lock
+    _helper, _helper_lock = None, threading.Lock()
+
+
+os.register_at_fork(after_in_child=_forget_helper)
+
+
+def split_trials(fn: Callable[[int, int], None], n_trials: int, parts: int) -> None:
+    """``fn(i0, i1)`` over the trials ``0 .. n_trials - 1``: all of them when ``parts``
+    is 1, else the second half in a helper thread (one per process, started on
+    first use, and anew in a forked child) while the caller does the first;
+    exceptions are raised here."""
+    global _helper
+    if parts < 2 or n_trials < 2:
+        fn(0, n_trials)
+        return
+    with _helper_lock:
+        if _helper is None:
+            _helper = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ofc_mj-copy")
+    half = n_trials // 2
+    other = _helper.submit(fn, half, n_trials)
+    try:
+        fn(0, half)
+    finally:
+        other.result()
 
 
 def cost(problem: Problem, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -122,8 +160,9 @@ class Blocks:
     """
 
     def __init__(self, work: dict[str, np.ndarray], prob: Problem, noise: Noise,
-                 out: Outputs, *, used: dict[str, int]) -> None:
-        self.out, self.S = out, prob.T - 1
+                 out: Outputs, *, used: dict[str, int], threads: int = 1) -> None:
+        self.out, self.S, self.threads = out, prob.T - 1, threads
+        self.N = noise.n_trials
         self.stage = Stage(work)
         self.t0 = 0
         self.source = {k: getattr(noise, k) for k in DRAWS if used[k]}
@@ -132,19 +171,24 @@ class Blocks:
         self.q, self.r = work["q"], work["r"]
         self.finished = False  # every step is in the trajectories
 
-    def _load(self) -> None:
-        """The draws of the steps ``t0 .. t0 + BLOCK - 1`` (those before the last)."""
-        t0, nb = self.t0, min(BLOCK, self.S - self.t0)
+    def _load(self, t0: int, i0: int, i1: int) -> None:
+        """Trials ``i0 .. i1 - 1``: the draws of the steps ``t0 .. t0 + BLOCK - 1``
+        (those before the last)."""
+        nb = min(BLOCK, self.S - t0)
         for k, a in self.source.items():
-            kern.to_time_first(a[:, t0 : t0 + nb], self.stage.draws[k][:nb])
+            kern.to_time_first(a[i0:i1, t0 : t0 + nb], self.stage.draws[k][:nb, i0:i1])
 
-    def _store(self, nx: int, nu: int) -> None:
-        """States ``t0 .. t0 + nx - 1``, controls and readings ``t0 .. t0 + nu - 1`` out."""
+    def _store(self, nx: int, nu: int, i0: int, i1: int) -> None:
+        """Trials ``i0 .. i1 - 1``: states ``t0 .. t0 + nx - 1``, controls and readings
+        ``t0 .. t0 + nu - 1`` out."""
         stage, out, t0 = self.stage, self.out, self.t0
-        kern.to_trials_first(stage.x[:nx], out.x[:, t0 : t0 + nx])
-        kern.to_trials_first(stage.xhat[:nx], out.xhat[:, t0 : t0 + nx])
-        kern.to_trials_first(stage.u[:nu], out.u[:, t0 : t0 + nu])
-        kern.to_trials_first(stage.y[:nu], out.y[:, t0 : t0 + nu])
+        kern.to_trials_first(stage.x[:nx, i0:i1], out.x[i0:i1, t0 : t0 + nx])
+        kern.to_trials_first(stage.xhat[:nx, i0:i1], out.xhat[i0:i1, t0 : t0 + nx])
+        kern.to_trials_first(stage.u[:nu, i0:i1], out.u[i0:i1, t0 : t0 + nu])
+        kern.to_trials_first(stage.y[:nu, i0:i1], out.y[i0:i1, t0 : t0 + nu])
+
+    def _copy(self, fn: Callable[[int, int], None]) -> None:
+        split_trials(fn, self.N, self.threads)
 
     def _cost_terms(self, nx: int, nu: int) -> None:
         """``q_t`` (the steps with ``Q_t != 0``) and ``r_t`` of the block's steps."""
@@ -168,25 +212,30 @@ class Blocks:
     # -------------------------------------------------------------- the loop's calls
     def begin(self) -> None:
         """The draws of the first block."""
-        self._load()
+        self._copy(lambda i0, i1: self._load(0, i0, i1))
 
     def after_step(self, t: int) -> None:
         """After step ``t``: at the end of a block, move on (the last: copy everything)."""
         b = t - self.t0
         if t + 1 == self.S:
             self._cost_terms(b + 2, b + 1)
-            self._store(b + 2, b + 1)
+            self._copy(lambda i0, i1: self._store(b + 2, b + 1, i0, i1))
             self.finished = True
         elif b + 1 == BLOCK:
             self._cost_terms(BLOCK, BLOCK)
-            self._store(BLOCK, BLOCK)
-            stage = self.stage
-            stage.x[0], stage.xhat[0] = stage.x[BLOCK], stage.xhat[BLOCK]
+            self._copy(self._next_block)
             self.t0 += BLOCK
-            self._load()
+
+    def _next_block(self, i0: int, i1: int) -> None:
+        """Trials ``i0 .. i1 - 1``: the block out, its last state and estimate the next
+        block's first, the next block's draws in."""
+        self._store(BLOCK, BLOCK, i0, i1)
+        stage = self.stage
+        stage.x[0, i0:i1], stage.xhat[0, i0:i1] = stage.x[BLOCK, i0:i1], stage.xhat[BLOCK, i0:i1]
+        self._load(self.t0 + BLOCK, i0, i1)
 
     def store_partial(self, t: int) -> None:
         """States up to ``x_t`` and controls, readings before step ``t`` to the trajectories."""
         if not self.finished:
             done = t - self.t0
-            self._store(done + 1, done)
+            self._store(done + 1, done, 0, self.N)

@@ -99,7 +99,8 @@ class ClosedLoop:
     """The outputs of a run, filled block by block, and the faults that stop it."""
 
     def __init__(self, tp: TaskProblem, L: np.ndarray, K: np.ndarray, noise: Noise, *,
-                 belief: Problem, perturbation: Perturbation | None = None) -> None:
+                 belief: Problem, perturbation: Perturbation | None = None,
+                 threads: int = 1) -> None:
         prob = tp.problem
         self.belief, self.perturbation = belief, perturbation
         N, T, n, m, p = noise.n_trials, prob.T, prob.n, prob.m, prob.p
@@ -118,7 +119,7 @@ class ClosedLoop:
         used = {"eps": prob.C.shape[0], "xi": prob.C0.shape[1], "eps_y": prob.D.shape[0],
                 "omega": prob.D0.shape[1], "eta": belief.E0.shape[1]}
         self.blocks = Blocks(work, prob, noise, Outputs(self.x, self.xhat, self.u, self.y),
-                             used=used)
+                             used=used, threads=threads)
 
     def fault(self, reason: str, trials: ArrayLike, t: int) -> NoReturn:
         """Raise :class:`ofc_mj.physics.PhysicsError` for step index t (0-based): valid

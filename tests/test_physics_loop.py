@@ -9,13 +9,15 @@ threads, and a fault anywhere in a block must keep the steps before it.
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+import os
 
 import numpy as np
 import pytest
 from test_physics import arm_problem, point_mass_problem, throwing_problem
 
 from ofc_mj import controller, mjstep, physics, physics_blocks, physics_kernels
-from ofc_mj.noise import initial_states
+from ofc_mj.noise import Noise, initial_states
 from ofc_mj.simulate import draw_noise
 
 FIELDS = ("x", "xhat", "u", "y", "cost")
@@ -150,3 +152,91 @@ def test_block_copies_transpose_the_first_two_axes():
     physics_kernels.to_trials_first(out, back[:, 4:9])
     np.testing.assert_array_equal(back[:, 4:9], a)
     assert not back[:, :4].any() and not back[:, 9:].any()
+
+
+def test_draws_in_any_layout_give_the_same_bits():
+    """Noise arrays of other layouts (Fortran order, strided views, broadcast) are
+    staged time-first like C-ordered ones: the same trajectories bit for bit."""
+    tp = CASES["first_order_all_noise"]()
+    sol = controller.solve(tp.problem)
+    noise = draw_noise(tp.problem, 2 * physics.SIMS_PER_THREAD + 3, 5)
+    ref = physics.run(tp, sol, noise=noise, nthread=2)
+
+    def relaid(a, how):
+        if how == "fortran":
+            return np.asfortranarray(a)
+        wide = np.zeros((a.shape[0], a.shape[1], 2 * a.shape[2] + 1))  # every other column
+        wide[:, :, 1::2] = a
+        return wide[:, :, 1::2]
+
+    for how in ("fortran", "strided"):
+        odd = dataclasses.replace(noise, **{k: relaid(getattr(noise, k), how)
+                                            for k in physics_blocks.DRAWS})
+        got = physics.run(tp, sol, noise=odd, nthread=2)
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(got, f), getattr(ref, f), f"{f}, {how}")
+    zeros = Noise.zeros(tp.problem, 3)
+    broadcast = Noise(**{k: np.broadcast_to(0.0, getattr(zeros, k).shape)
+                         for k in ("x1", *physics_blocks.DRAWS)})
+    a = physics.run(tp, sol, noise=zeros, nthread=1)
+    b = physics.run(tp, sol, noise=broadcast, nthread=1)
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), f"{f}, broadcast zeros")
+
+
+def test_trajectories_are_fresh_read_only_trials_first_arrays():
+    tp = point_mass_problem(1, T=30)
+    sol = controller.solve(tp.problem)
+    a = physics.run(tp, sol, n_trials=9, rng=2)
+    b = physics.run(tp, sol, n_trials=9, rng=3)  # the work buffer of a is reused
+    P = tp.problem
+    assert a.x.shape == (9, P.T, P.n) and a.u.shape == (9, P.T - 1, P.m)
+    assert a.y.shape == (9, P.T - 1, P.p)
+    for f in FIELDS:
+        assert not getattr(a, f).flags.writeable, f
+        assert not np.shares_memory(getattr(a, f), getattr(b, f)), f
+    np.testing.assert_array_equal(a.x, physics.run(tp, sol, n_trials=9, rng=2).x)
+
+
+def test_split_trials_covers_every_trial_once_and_raises_the_helpers_errors():
+    seen = np.zeros(11, dtype=int)
+
+    def mark(i0, i1):
+        seen[i0:i1] += 1
+
+    for parts in (1, 2):
+        seen[:] = 0
+        physics_blocks.split_trials(mark, 11, parts)
+        np.testing.assert_array_equal(seen, 1)
+
+    def fail_second_half(i0, i1):
+        if i0 > 0:
+            raise RuntimeError("helper failed")
+
+    with pytest.raises(RuntimeError, match="helper failed"):
+        physics_blocks.split_trials(fail_second_half, 11, 2)
+
+
+def _run_in_child(queue):
+    tp = point_mass_problem(1, T=20)
+    res = physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1, nthread=2)
+    queue.put(res.cost.tolist())
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_copies_with_its_own_helper_thread():
+    """The copy helper of the parent is started; a forked child (process pools) starts
+    its own instead of waiting on the parent's, which does not exist there."""
+    physics_blocks.split_trials(lambda i0, i1: None, 4, 2)  # the parent's helper runs
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_run_in_child, args=(queue,))
+    child.start()
+    child.join(timeout=120)
+    alive = child.is_alive()
+    if alive:
+        child.kill()
+    assert not alive and child.exitcode == 0
+    tp = point_mass_problem(1, T=20)
+    here = physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1, nthread=2)
+    assert queue.get(timeout=10) == here.cost.tolist()

@@ -32,11 +32,20 @@ on on the Python path with a warning).
 A MuJoCo error, or a warning counter that rises (bad qpos, qvel, qacc,
 ctrl, after which MuJoCo would reset the trial), raises :class:`StepError`
 naming the trials; the caller says at which step.
+
+Fork: a batch's threads exist only in the process that made it, and MuJoCo's
+destructor of a batch joins them, so a forked child (a process pool's worker)
+that destroyed a batch it inherited aborts there (``thread::join failed``; a
+batch left in a reference cycle is destroyed by the child's garbage collector).  A forked child
+therefore keeps every batch it inherits, unused, until it exits; its own
+batches are its own.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
+import weakref
 from collections.abc import Iterator
 
 import mujoco
@@ -48,9 +57,30 @@ from ofc_mj import actdyn_c, mjlog
 from ofc_mj.actdyn import advance_activations, no_python_act_dyn
 from ofc_mj.errors import FieldsError
 
-__all__ = ["BatchStepper", "StepError", "open_batch", "user_act_index"]
+__all__ = ["BatchStepper", "StepError", "new_batch", "open_batch", "user_act_index"]
 
 _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items()}
+
+#: The batches of this process that are alive (weakly held).
+_batches: weakref.WeakSet[mujoco.batch.Batch] = weakref.WeakSet()
+#: The batches a forked child inherited: never destroyed there (module docstring).
+_inherited: list[mujoco.batch.Batch] = []
+
+
+def _keep_inherited() -> None:
+    """In a forked child: hold the parent's batches until the child exits."""
+    _inherited.extend(_batches)
+
+
+os.register_at_fork(after_in_child=_keep_inherited)
+
+
+def new_batch(model: mujoco.MjModel, nsim: int, nthread: int) -> mujoco.batch.Batch:
+    """A :class:`mujoco.batch.Batch` that a forked child will not destroy (module
+    docstring): the package's batches are made here."""
+    batch = mujoco.batch.Batch(model, nsim, nthread)
+    _batches.add(batch)
+    return batch
 
 
 class StepError(FieldsError, RuntimeError):
@@ -97,7 +127,7 @@ class BatchStepper:
         self, model: mujoco.MjModel, nsim: int, nthread: int, *, compiled: bool = False
     ) -> None:
         self.model = model
-        self.batch = mujoco.batch.Batch(model, nsim, nthread)
+        self.batch = new_batch(model, nsim, nthread)
         self.qpos = self.batch.bind("qpos")
         self.qvel = self.batch.bind("qvel")
         self.act = self.batch.bind("act")

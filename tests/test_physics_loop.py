@@ -9,6 +9,8 @@ threads, and a fault anywhere in a block must keep the steps before it.
 from __future__ import annotations
 
 import dataclasses
+import faulthandler
+import gc
 import multiprocessing
 import os
 
@@ -218,6 +220,7 @@ def test_split_trials_covers_every_trial_once_and_raises_the_helpers_errors():
 
 
 def _run_in_child(queue):
+    faulthandler.dump_traceback_later(100, exit=True)  # a hang says where
     tp = point_mass_problem(1, T=20)
     res = physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1, nthread=2)
     queue.put(res.cost.tolist())
@@ -238,5 +241,48 @@ def test_a_forked_child_copies_with_its_own_helper_thread():
         child.kill()
     assert not alive and child.exitcode == 0
     tp = point_mass_problem(1, T=20)
+    here = physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1, nthread=2)
+    assert queue.get(timeout=10) == here.cost.tolist()
+
+
+class _Cycle:
+    """An object that only the garbage collector frees (it refers to itself)."""
+
+    def __init__(self, sim):
+        self.me, self.sim = self, sim
+
+
+def _collect_in_child(queue):
+    faulthandler.dump_traceback_later(100, exit=True)
+    gc.collect()  # the parent's batch in the cycle is garbage here too
+    tp = point_mass_problem(1, T=20)
+    queue.put(physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1,
+                          nthread=2).cost.tolist())
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_never_destroys_a_batch_of_its_parent():
+    """A batch that only the garbage collector would free (left in a reference cycle, as
+    a traceback's frames leave one) is inherited by a forked child; MuJoCo's destructor
+    joins the batch's threads, which exist only in the parent (the child aborted), so
+    the child keeps it."""
+    tp = point_mass_problem(1, T=20)
+    with mjstep.open_batch(tp.plant.model, 8, 2) as sim:
+        sim.step()
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    gc.disable()
+    try:
+        _Cycle(sim)
+        del sim
+        child = ctx.Process(target=_collect_in_child, args=(queue,))
+        child.start()
+    finally:
+        gc.enable()
+    child.join(timeout=120)
+    alive = child.is_alive()
+    if alive:
+        child.kill()
+    assert not alive and child.exitcode == 0
     here = physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1, nthread=2)
     assert queue.get(timeout=10) == here.cost.tolist()

@@ -219,11 +219,39 @@ def test_split_trials_covers_every_trial_once_and_raises_the_helpers_errors():
         physics_blocks.split_trials(fail_second_half, 11, 2)
 
 
-def _run_in_child(queue):
-    faulthandler.dump_traceback_later(100, exit=True)  # a hang says where
+def _small_run():
+    """A closed-loop run on two batch threads: its costs."""
     tp = point_mass_problem(1, T=20)
     res = physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1, nthread=2)
-    queue.put(res.cost.tolist())
+    return res.cost.tolist()
+
+
+def _run_in_child(queue, collect):
+    faulthandler.dump_traceback_later(100, exit=True)  # a hang says where
+    if collect:
+        gc.collect()  # garbage the parent left is freed here
+    queue.put(_small_run())
+
+
+def _child_runs_as_here(*, collect: bool = False, before_fork=None) -> None:
+    """A forked child's small run ends and gives this process's numbers.
+    ``before_fork()`` runs with the garbage collector off, just before the fork."""
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    gc.disable()
+    try:
+        if before_fork is not None:
+            before_fork()
+        child = ctx.Process(target=_run_in_child, args=(queue, collect))
+        child.start()
+    finally:
+        gc.enable()
+    child.join(timeout=120)
+    alive = child.is_alive()
+    if alive:
+        child.kill()
+    assert not alive and child.exitcode == 0
+    assert queue.get(timeout=10) == _small_run()
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
@@ -231,18 +259,7 @@ def test_a_forked_child_copies_with_its_own_helper_thread():
     """The copy helper of the parent is started; a forked child (process pools) starts
     its own instead of waiting on the parent's, which does not exist there."""
     physics_blocks.split_trials(lambda i0, i1: None, 4, 2)  # the parent's helper runs
-    ctx = multiprocessing.get_context("fork")
-    queue = ctx.Queue()
-    child = ctx.Process(target=_run_in_child, args=(queue,))
-    child.start()
-    child.join(timeout=120)
-    alive = child.is_alive()
-    if alive:
-        child.kill()
-    assert not alive and child.exitcode == 0
-    tp = point_mass_problem(1, T=20)
-    here = physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1, nthread=2)
-    assert queue.get(timeout=10) == here.cost.tolist()
+    _child_runs_as_here()
 
 
 class _Cycle:
@@ -250,14 +267,6 @@ class _Cycle:
 
     def __init__(self, sim):
         self.me, self.sim = self, sim
-
-
-def _collect_in_child(queue):
-    faulthandler.dump_traceback_later(100, exit=True)
-    gc.collect()  # the parent's batch in the cycle is garbage here too
-    tp = point_mass_problem(1, T=20)
-    queue.put(physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1,
-                          nthread=2).cost.tolist())
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
@@ -269,20 +278,6 @@ def test_a_forked_child_never_destroys_a_batch_of_its_parent():
     tp = point_mass_problem(1, T=20)
     with mjstep.open_batch(tp.plant.model, 8, 2) as sim:
         sim.step()
-    ctx = multiprocessing.get_context("fork")
-    queue = ctx.Queue()
-    gc.disable()
-    try:
-        _Cycle(sim)
-        del sim
-        child = ctx.Process(target=_collect_in_child, args=(queue,))
-        child.start()
-    finally:
-        gc.enable()
-    child.join(timeout=120)
-    alive = child.is_alive()
-    if alive:
-        child.kill()
-    assert not alive and child.exitcode == 0
-    here = physics.run(tp, controller.solve(tp.problem), n_trials=40, rng=1, nthread=2)
-    assert queue.get(timeout=10) == here.cost.tolist()
+    cycle = [_Cycle(sim)]
+    del sim
+    _child_runs_as_here(collect=True, before_fork=cycle.clear)  # the cycle: garbage
